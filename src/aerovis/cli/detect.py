@@ -1,0 +1,112 @@
+"""`aerovis detect`: run a pipeline over inputs and write JSON lines."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager, nullcontext
+from pathlib import Path
+from types import FrameType
+
+import typer
+
+from aerovis.cli.console import FrameProgress, Messages, profile_table
+from aerovis.errors import ExitCode
+from aerovis.pipeline.loader import load_pipeline_file
+from aerovis.pipeline.runtime import PipelineRunner
+from aerovis.pipeline.shipped import DEFAULT_PIPELINE, resolve_pipeline
+from aerovis.run import RunStats, run_detect
+from aerovis.sinks.jsonl import JsonlSink
+from aerovis.sources.base import FrameSelection
+from aerovis.sources.resolve import resolve_inputs
+
+
+class _StopFlag:
+    """First Ctrl-C asks the loop to stop after the current frame; a second one aborts."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def __call__(self) -> bool:
+        return self.requested
+
+    def handle(self, signum: int, frame: FrameType | None) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+
+@contextmanager
+def _sigint_to(flag: _StopFlag) -> Iterator[None]:
+    previous = signal.signal(signal.SIGINT, flag.handle)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def detect(
+    inputs: list[str] = typer.Argument(
+        ..., metavar="INPUT...", help="Video files, images, folders of images or quoted globs."
+    ),
+    pipeline: str = typer.Option(
+        DEFAULT_PIPELINE, "--pipeline", "-p",
+        help="A shipped pipeline name (see `aerovis pipelines`) or a YAML file.",
+    ),
+    out: Path | None = typer.Option(
+        None, "--out", "-o", help="Write JSON lines to this file instead of stdout."
+    ),
+    start: int = typer.Option(0, "--start", min=0, help="Skip the first N frames of each input."),
+    max_frames: int | None = typer.Option(
+        None, "--max-frames", min=1, help="Process at most N frames of each input."
+    ),
+    stride: int = typer.Option(1, "--stride", min=1, help="Process every N-th frame."),
+    profile: bool = typer.Option(False, "--profile", help="Print time per stage on stderr."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress, warnings or summary."),
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="Also print the pipeline used."),
+) -> None:
+    """Run a pipeline over INPUT... and write one JSON line per frame.
+
+    Every processed frame gives a record, with an empty `detections` list where nothing was
+    found. Exit 0 when all inputs were read, 3 when one could not be (the records of the
+    others, and of the frames before the break, are complete), 130 when interrupted.
+    """
+    messages = Messages(quiet=quiet, verbose=verbose)
+    spec = load_pipeline_file(resolve_pipeline(pipeline))
+    if verbose:
+        messages.info(f"pipeline {spec.name} ({spec.path}): "
+                      + " -> ".join(s.name for s in spec.stages))
+    selection = FrameSelection(start=start, stride=stride, max_frames=max_frames)
+    sources = resolve_inputs(inputs, selection, messages.warn)
+    sink = JsonlSink.to_file(out) if out else JsonlSink(sys.stdout)
+    runner = PipelineRunner(spec, profile=profile)
+    stop = _StopFlag()
+    bar = FrameProgress(messages.console) if messages.wants_progress() else None
+    try:
+        with _sigint_to(stop), bar or nullcontext():
+            stats = run_detect(runner, sources, [sink], progress=bar, warn=messages.warn,
+                               stop_requested=stop)
+    finally:
+        sink.close()
+    if profile:
+        print(profile_table(runner.timings, stats.frames, stats.seconds), file=sys.stderr)
+    _summarise(stats, messages)
+    raise typer.Exit(_exit_code(stats))
+
+
+def _summarise(stats: RunStats, messages: Messages) -> None:
+    rate = stats.frames / stats.seconds if stats.seconds > 0 else 0.0
+    messages.info(
+        f"{stats.frames} frames, {stats.frames_with_detections} with detections "
+        f"({stats.detections} in all), {stats.seconds:.2f} s, {rate:.1f} frames/s"
+        + (" (interrupted)" if stats.interrupted else "")
+    )
+
+
+def _exit_code(stats: RunStats) -> int:
+    if stats.interrupted:
+        return ExitCode.INTERRUPTED
+    if stats.read_failures:
+        return ExitCode.INPUT
+    return ExitCode.OK

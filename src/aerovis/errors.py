@@ -1,0 +1,56 @@
+"""Errors a user can cause, each carrying the exit code the command line documents.
+
+Every message is one line: what is wrong, then how to fix it. The CLI prints it without a
+traceback; anything else escaping the library is an internal error (exit 1).
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+
+class ExitCode(IntEnum):
+    """Exit codes of every `aerovis` command (documented in the README)."""
+
+    OK = 0
+    INTERNAL = 1
+    USAGE = 2
+    INPUT = 3
+    STREAM = 4
+    INTERRUPTED = 130
+
+
+class AerovisError(Exception):
+    """Base of the errors a user can cause; `exit_code` is what the CLI returns."""
+
+    exit_code: ExitCode = ExitCode.INTERNAL
+
+    def __init__(self, message: str, hint: str | None = None) -> None:
+        self.message = message
+        self.hint = hint
+        super().__init__(self.one_line())
+
+    def one_line(self) -> str:
+        """The message and its remedy on a single line."""
+        text = " ".join(self.message.split())
+        if self.hint:
+            text += f"; {' '.join(self.hint.split())}"
+        return text
+
+
+class UsageError(AerovisError):
+    """A command-line option or argument is invalid (exit 2)."""
+
+    exit_code = ExitCode.USAGE
+
+
+class PipelineError(AerovisError):
+    """A pipeline file is missing, malformed or inconsistent (exit 2)."""
+
+    exit_code = ExitCode.USAGE
+
+
+class InputError(AerovisError):
+    """An input could not be opened or read (exit 3)."""
+
+    exit_code = ExitCode.INPUT

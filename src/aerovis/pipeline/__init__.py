@@ -1,0 +1,1 @@
+"""Pipeline files: loading, validation, shipped pipelines, and running stages per frame."""

@@ -1,0 +1,174 @@
+"""Load a pipeline YAML file into ready-to-run stages, refusing anything inconsistent.
+
+Checked before any frame is read: the top-level keys, `version`, every stage name and its
+parameters (typed, unknown keys refused), and that each stage only reads slots that an earlier
+stage wrote. Every error names the file, the line and the key path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from aerovis.errors import PipelineError
+from aerovis.pipeline.errors_format import describe_validation, format_path, suggest
+from aerovis.pipeline.located_yaml import KeyPath, LocatedDocument, parse_located
+from aerovis.stages import REGISTRY
+from aerovis.stages.base import Stage, StageSetup
+
+SUPPORTED_VERSIONS = (1,)
+TOP_LEVEL_KEYS = ("version", "name", "description", "stages")
+#: Slots every frame starts with.
+INITIAL_SLOTS = frozenset({"image"})
+
+
+@dataclass(frozen=True)
+class PipelineSpec:
+    """A validated pipeline: its name, file, and constructed stages in order."""
+
+    name: str
+    description: str
+    path: Path | None
+    stages: list[Stage]
+
+
+class _Reporter:
+    """Builds `file:line: key.path: message` errors from a located document."""
+
+    def __init__(self, doc: LocatedDocument, filename: str) -> None:
+        self.doc = doc
+        self.filename = filename
+
+    def error(self, path: KeyPath, message: str, hint: str | None = None) -> PipelineError:
+        line = self.doc.line_of(path)
+        where = f"{self.filename}:{line}" if line else self.filename
+        key = format_path(path)
+        return PipelineError(f"{where}: {key + ': ' if key else ''}{message}", hint)
+
+
+def load_pipeline_file(path: Path) -> PipelineSpec:
+    """Read and validate a pipeline file."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise PipelineError(
+            f"pipeline file not found: {path}",
+            "give a path to a YAML file or a shipped name (see `aerovis pipelines`)",
+        ) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PipelineError(f"cannot read pipeline file {path}: {exc}") from None
+    return load_pipeline_text(text, filename=str(path), base_dir=path.resolve().parent,
+                              default_name=path.stem, path=path)
+
+
+def load_pipeline_text(
+    text: str, filename: str, base_dir: Path, default_name: str = "pipeline",
+    path: Path | None = None,
+) -> PipelineSpec:
+    """Validate pipeline YAML given as text; relative paths resolve against `base_dir`."""
+    doc = parse_located(text, filename)
+    report = _Reporter(doc, filename)
+    top = doc.value
+    if not isinstance(top, dict):
+        raise report.error((), "a pipeline must be a mapping with `version` and `stages`")
+    for key in top:
+        if key not in TOP_LEVEL_KEYS:
+            raise report.error(
+                (key,),
+                f"unknown key{suggest(str(key), list(TOP_LEVEL_KEYS))}; "
+                f"valid keys: {', '.join(TOP_LEVEL_KEYS)}",
+            )
+    _check_version(top, report)
+    name = _text_field(top, "name", default_name, report)
+    description = _text_field(top, "description", "", report)
+    raw_stages = top.get("stages")
+    if not isinstance(raw_stages, list) or not raw_stages:
+        raise report.error(
+            ("stages",), "the pipeline has no stages",
+            "list at least one, e.g. `stages: [{hsv_mask: {...}}, {contours: {}}, {emit: {}}]`",
+        )
+    setup = StageSetup(base_dir=base_dir)
+    stages = [_build_stage(i, item, setup, report) for i, item in enumerate(raw_stages)]
+    _check_data_flow(stages, report)
+    return PipelineSpec(name=name, description=description, path=path, stages=stages)
+
+
+def _check_version(top: dict[str, Any], report: _Reporter) -> None:
+    version = top.get("version")
+    if version is None:
+        raise report.error((), "missing `version`", "add `version: 1` at the top")
+    if isinstance(version, bool) or version not in SUPPORTED_VERSIONS:
+        raise report.error(
+            ("version",), f"unsupported version {version!r}",
+            f"this aerovis reads version {', '.join(map(str, SUPPORTED_VERSIONS))}",
+        )
+
+
+def _text_field(top: dict[str, Any], key: str, default: str, report: _Reporter) -> str:
+    value = top.get(key, default)
+    if not isinstance(value, str):
+        raise report.error((key,), f"must be text (got {value!r})")
+    return value
+
+
+def _build_stage(index: int, item: Any, setup: StageSetup, report: _Reporter) -> Stage:
+    """One list item (`name` or `{name: {params}}`) to a constructed stage."""
+    where: KeyPath = ("stages", index)
+    if isinstance(item, str):
+        stage_name, raw_params = item, {}
+    elif isinstance(item, dict) and len(item) == 1:
+        stage_name, raw_params = next(iter(item.items()))
+    else:
+        raise report.error(
+            where, "each stage is one `name: {parameters}` mapping (or a bare name)",
+            "start a new `- ` list item for every stage",
+        )
+    names = sorted(REGISTRY)
+    if stage_name not in REGISTRY:
+        raise report.error(
+            where, f"unknown stage {stage_name!r}{suggest(str(stage_name), names)}",
+            f"valid stages: {', '.join(names)}",
+        )
+    where = (*where, stage_name)
+    if raw_params is None:
+        raw_params = {}
+    if not isinstance(raw_params, dict):
+        raise report.error(where, f"parameters must be a mapping (got {raw_params!r})",
+                           "write `{}` for the defaults")
+    cls = REGISTRY[stage_name]
+    try:
+        params = cls.Params.model_validate(raw_params)
+    except ValidationError as exc:
+        rel, message, more = describe_validation(exc, list(cls.Params.model_fields))
+        extra = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
+        raise report.error((*where, *rel), message + extra) from None
+    try:
+        return cls(params, setup)
+    except (OSError, ValueError) as exc:
+        raise report.error(where, str(exc)) from None
+
+
+def _check_data_flow(stages: list[Stage], report: _Reporter) -> None:
+    """Every slot a stage reads must have been written before it; something must be emitted."""
+    available = set(INITIAL_SLOTS)
+    for index, stage in enumerate(stages):
+        missing = [slot for slot in stage.slots_read() if slot not in available]
+        if missing:
+            writers = sorted(
+                n for n, c in REGISTRY.items()
+                if missing[0] in c.writes and missing[0] not in c.reads
+            )
+            raise report.error(
+                ("stages", index, stage.name),
+                f"reads `{missing[0]}`, which no earlier stage writes",
+                f"put one of {', '.join(writers)} before it" if writers else None,
+            )
+        available.update(stage.slots_written())
+    if "detections" not in available:
+        raise report.error(
+            ("stages",), "no stage writes detections, so every record would be empty",
+            "end the pipeline with `emit` (or a detector stage)",
+        )

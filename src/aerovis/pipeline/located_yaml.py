@@ -1,0 +1,85 @@
+"""YAML parsing that remembers the line of every value, so errors can point at it.
+
+PyYAML's node tree carries marks; this builds plain Python values from it and a map from key
+paths such as ("stages", 2, "morphology", "iterations") to 1-based line numbers. Duplicate
+keys, which PyYAML would silently collapse, are refused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import yaml
+
+from aerovis.errors import PipelineError
+
+KeyPath = tuple[str | int, ...]
+
+
+@dataclass(frozen=True)
+class LocatedDocument:
+    """A parsed YAML document and the line where each key path starts."""
+
+    value: Any
+    lines: dict[KeyPath, int]
+
+    def line_of(self, path: KeyPath) -> int | None:
+        """Line of the deepest prefix of `path` that the document has."""
+        for end in range(len(path), -1, -1):
+            line = self.lines.get(path[:end])
+            if line is not None:
+                return line
+        return None
+
+
+def parse_located(text: str, filename: str) -> LocatedDocument:
+    """Parse one YAML document; raise PipelineError with file:line on bad syntax."""
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"{filename}:{mark.line + 1}:{mark.column + 1}" if mark else filename
+        raise PipelineError(
+            f"{where}: invalid YAML: {exc.problem or exc.context}",
+            "fix the syntax (indentation, colons, brackets)",
+        ) from None
+    except yaml.YAMLError as exc:
+        raise PipelineError(f"{filename}: invalid YAML: {exc}") from None
+    if root is None:
+        raise PipelineError(f"{filename}: the file is empty", "write a pipeline: version, stages")
+    lines: dict[KeyPath, int] = {}
+    value = _build(root, (), lines, filename, yaml.SafeLoader(""))
+    return LocatedDocument(value=value, lines=lines)
+
+
+def _build(
+    node: yaml.Node, path: KeyPath, lines: dict[KeyPath, int], filename: str,
+    loader: yaml.SafeLoader,
+) -> Any:
+    lines.setdefault(path, node.start_mark.line + 1)
+    if isinstance(node, yaml.MappingNode):
+        result: dict[Any, Any] = {}
+        for key_node, value_node in node.value:
+            if not isinstance(key_node, yaml.ScalarNode):
+                raise PipelineError(
+                    f"{filename}:{key_node.start_mark.line + 1}: keys must be plain words"
+                )
+            key = loader.construct_object(key_node)
+            if key in result:
+                raise PipelineError(
+                    f"{filename}:{key_node.start_mark.line + 1}: duplicate key {key!r}",
+                    "keep one of them",
+                )
+            lines[(*path, key)] = key_node.start_mark.line + 1
+            result[key] = _build(value_node, (*path, key), lines, filename, loader)
+        return result
+    if isinstance(node, yaml.SequenceNode):
+        return [
+            _build(item, (*path, index), lines, filename, loader)
+            for index, item in enumerate(node.value)
+        ]
+    try:
+        return loader.construct_object(node, deep=True)
+    except yaml.YAMLError as exc:
+        raise PipelineError(f"{filename}:{node.start_mark.line + 1}: {exc}") from None

@@ -1,0 +1,47 @@
+"""Run a loaded pipeline on frames, timing each stage when asked."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from aerovis.frame import Detection, Frame
+from aerovis.pipeline.loader import PipelineSpec
+from aerovis.stages.base import FrameContext
+
+
+@dataclass
+class StageTiming:
+    """Accumulated wall time of one stage over a run."""
+
+    label: str
+    calls: int = 0
+    seconds: float = 0.0
+
+
+@dataclass
+class PipelineRunner:
+    """Applies the stages of a pipeline to one frame at a time."""
+
+    spec: PipelineSpec
+    profile: bool = False
+    timings: list[StageTiming] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.timings = [
+            StageTiming(f"{i}:{stage.name}") for i, stage in enumerate(self.spec.stages)
+        ]
+
+    def process(self, frame: Frame) -> list[Detection]:
+        """The detections of one frame."""
+        ctx = FrameContext(frame=frame, image=frame.image)
+        if not self.profile:
+            for stage in self.spec.stages:
+                stage.process(ctx)
+            return ctx.detections
+        for stage, timing in zip(self.spec.stages, self.timings, strict=True):
+            started = time.perf_counter()
+            stage.process(ctx)
+            timing.seconds += time.perf_counter() - started
+            timing.calls += 1
+        return ctx.detections

@@ -1,0 +1,95 @@
+"""The detect loop: sources through a pipeline into sinks, one record per frame.
+
+Decoding runs a few frames ahead on a reader thread; a source that breaks mid-way (a
+truncated video) ends with a warning and the next source goes on, and the run reports it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from aerovis.errors import InputError
+from aerovis.frame import frame_record
+from aerovis.pipeline.runtime import PipelineRunner
+from aerovis.sources.base import Source
+from aerovis.sources.prefetch import Prefetcher
+
+
+class Sink(Protocol):
+    def write(self, record: dict[str, Any]) -> None: ...
+
+
+class Progress(Protocol):
+    """Progress display; the CLI gives a rich bar or nothing."""
+
+    def start_source(self, name: str, total: int | None) -> None: ...
+
+    def advance(self) -> None: ...
+
+
+class NoProgress:
+    """Progress that shows nothing."""
+
+    def start_source(self, name: str, total: int | None) -> None:
+        pass
+
+    def advance(self) -> None:
+        pass
+
+
+@dataclass
+class RunStats:
+    """What a run did, for the summary line and the exit code."""
+
+    frames: int = 0
+    frames_with_detections: int = 0
+    detections: int = 0
+    seconds: float = 0.0
+    read_failures: list[str] = field(default_factory=list)
+    interrupted: bool = False
+
+
+def run_detect(
+    runner: PipelineRunner,
+    sources: Sequence[Source],
+    sinks: Sequence[Sink],
+    progress: Progress | None = None,
+    warn: Callable[[str], None] = lambda message: None,
+    stop_requested: Callable[[], bool] = lambda: False,
+    prefetch_depth: int = 4,
+) -> RunStats:
+    """Process every selected frame of every source; write each frame's record to all sinks."""
+    progress = progress or NoProgress()
+    stats = RunStats()
+    started = time.perf_counter()
+    for source in sources:
+        if stop_requested():
+            stats.interrupted = True
+            break
+        progress.start_source(source.name, source.expected_frames())
+        reader: Prefetcher[Any] = Prefetcher(source, depth=prefetch_depth)
+        try:
+            for frame in reader:
+                detections = runner.process(frame)
+                record = frame_record(frame, detections)
+                for sink in sinks:
+                    sink.write(record)
+                stats.frames += 1
+                stats.detections += len(detections)
+                stats.frames_with_detections += bool(detections)
+                progress.advance()
+                if stop_requested():
+                    stats.interrupted = True
+                    break
+        except InputError as error:
+            stats.read_failures.append(error.one_line())
+            warn(error.one_line())
+        finally:
+            reader.close()
+        if stats.interrupted:
+            break
+    stats.seconds = time.perf_counter() - started
+    return stats

@@ -1,0 +1,1 @@
+"""Result sinks: JSON lines to a stream or a file."""

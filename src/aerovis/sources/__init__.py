@@ -1,0 +1,1 @@
+"""Frame sources: video files, images, folders and globs."""

@@ -1,0 +1,80 @@
+"""Turn command-line inputs (files, folders, globs) into sources, before any frame is read."""
+
+from __future__ import annotations
+
+import glob
+from collections.abc import Callable
+from pathlib import Path
+
+from aerovis.errors import InputError, UsageError
+from aerovis.sources.base import FrameSelection, Source
+from aerovis.sources.images import ImageSequenceSource, is_image_path, natural_key
+from aerovis.sources.video import VideoSource
+
+_GLOB_CHARS = frozenset("*?[")
+
+
+def resolve_inputs(
+    inputs: list[str], selection: FrameSelection, warn: Callable[[str], None]
+) -> list[Source]:
+    """One source per video, image, folder or glob, in the order given.
+
+    Raises InputError (exit 3) for a missing path, an empty folder or glob, or a file that
+    is no video; files in a folder that are not images are skipped with a warning.
+    """
+    sources: list[Source] = []
+    for text in inputs:
+        if "://" in text:
+            scheme = text.split("://", 1)[0]
+            raise UsageError(
+                f"unsupported input {text!r}: {scheme}:// streams are not supported yet",
+                "give video files, images, folders or globs",
+            )
+        path = Path(text)
+        if path.is_dir():
+            sources.append(_folder_source(text, path, selection, warn))
+        elif path.is_file():
+            sources.append(_file_source(text, path, selection))
+        elif _GLOB_CHARS & set(text):
+            sources.extend(_glob_sources(text, selection, warn))
+        else:
+            raise InputError(f"no such file or folder: {text}", "check the path")
+    return sources
+
+
+def _file_source(text: str, path: Path, selection: FrameSelection) -> Source:
+    if is_image_path(path):
+        return ImageSequenceSource(text, [path], selection)
+    return VideoSource(path, selection, name=text)
+
+
+def _folder_source(
+    text: str, folder: Path, selection: FrameSelection, warn: Callable[[str], None]
+) -> Source:
+    files = sorted((p for p in folder.iterdir() if p.is_file()), key=natural_key)
+    images = [p for p in files if is_image_path(p)]
+    skipped = [p.name for p in files if not is_image_path(p) and not p.name.startswith(".")]
+    if not images:
+        raise InputError(
+            f"no images in folder {text}",
+            "point at a folder of .png, .jpg, .bmp or .tif files",
+        )
+    if skipped:
+        shown = ", ".join(skipped[:5]) + (" ..." if len(skipped) > 5 else "")
+        warn(f"{text}: skipped {len(skipped)} file(s) that are not images: {shown}")
+    return ImageSequenceSource(text, images, selection)
+
+
+def _glob_sources(
+    pattern: str, selection: FrameSelection, warn: Callable[[str], None]
+) -> list[Source]:
+    matches = sorted(
+        (Path(m) for m in glob.glob(pattern, recursive=True) if Path(m).is_file()),
+        key=natural_key,
+    )
+    if not matches:
+        raise InputError(f"no files match {pattern!r}", "check the pattern (quote it)")
+    images = [p for p in matches if is_image_path(p)]
+    sources: list[Source] = [ImageSequenceSource(pattern, images, selection)] if images else []
+    sources.extend(VideoSource(p, selection) for p in matches if not is_image_path(p))
+    return sources

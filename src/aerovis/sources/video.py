@@ -1,0 +1,74 @@
+"""Video files through OpenCV's FFmpeg backend, frame by frame (memory stays flat)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import cv2
+
+from aerovis.errors import InputError
+from aerovis.frame import Frame
+from aerovis.sources.base import FrameSelection
+
+#: A container's frame count may be estimated from its duration; allow this much slack
+#: before calling a short read a truncation.
+_COUNT_SLACK = 0.02
+
+
+def _open(path: Path, name: str) -> cv2.VideoCapture:
+    capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+    if not capture.isOpened():
+        capture.release()
+        raise InputError(
+            f"{name}: cannot be opened as a video or image",
+            "check that it is a complete video file FFmpeg can read (mp4, mkv, avi, ts, ...)",
+        )
+    return capture
+
+
+class VideoSource:
+    """Frames of one video file; `t` comes from the container's timestamps."""
+
+    def __init__(self, path: Path, selection: FrameSelection, name: str | None = None) -> None:
+        self.path = path
+        self.name = name or str(path)
+        self.selection = selection
+        probe = _open(path, self.name)
+        self.frame_count = max(int(probe.get(cv2.CAP_PROP_FRAME_COUNT)), 0)
+        probe.release()
+
+    def expected_frames(self) -> int | None:
+        return self.selection.count(self.frame_count) if self.frame_count else None
+
+    def __iter__(self) -> Iterator[Frame]:
+        capture = _open(self.path, self.name)
+        selection = self.selection
+        index = emitted = 0
+        try:
+            while not selection.done(emitted):
+                if not selection.wants(index):
+                    if not capture.grab():
+                        break
+                    index += 1
+                    continue
+                ok, image = capture.read()
+                if not ok:
+                    break
+                seconds = capture.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
+                yield Frame(source=self.name, index=index, t=seconds, image=image)
+                emitted += 1
+                index += 1
+        finally:
+            capture.release()
+        if not selection.done(emitted) and self._looks_truncated(index):
+            raise InputError(
+                f"{self.name}: the video ended after {index} of its {self.frame_count} frames "
+                "(truncated or corrupt)",
+                "the records up to there are complete; re-copy or re-encode the file",
+            )
+
+    def _looks_truncated(self, frames_read: int) -> bool:
+        if not self.frame_count:
+            return False
+        return frames_read < self.frame_count * (1 - _COUNT_SLACK) - 1

@@ -1,0 +1,88 @@
+"""The stage contract: typed parameters, declared reads and writes, a per-frame `process`.
+
+A stage is registered by name. Its parameters are a pydantic model that refuses unknown keys
+and coerces nothing (YAML is already typed: `2.0` is not an iteration count). Heavy resources
+load once in `__init__`; `process` runs per frame and must not keep per-frame state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict
+
+from aerovis.frame import Blob, Detection, Frame
+
+#: The named slots a frame's context can hold, with what each is.
+SLOTS: dict[str, str] = {
+    "image": "the decoded BGR frame (uint8, HxWx3)",
+    "hsv": "the frame in OpenCV HSV (H 0..179, S and V 0..255)",
+    "mask": "a binary mask (uint8, 0 or 255)",
+    "contours": "candidate regions (contours with area, box and centre)",
+    "detections": "labelled detections written to the output",
+}
+
+
+class Params(BaseModel):
+    """Base of every stage's parameters: strict types, unknown keys refused, immutable."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+@dataclass(slots=True)
+class FrameContext:
+    """What the stages of one frame read and write, by slot name."""
+
+    frame: Frame
+    image: np.ndarray
+    hsv: np.ndarray | None = None
+    mask: np.ndarray | None = None
+    contours: list[Blob] = field(default_factory=list)
+    detections: list[Detection] = field(default_factory=list)
+
+
+@dataclass(frozen=True, slots=True)
+class StageSetup:
+    """What a stage may need at construction: where relative paths resolve from."""
+
+    base_dir: Path
+
+
+class Stage:
+    """Base class of all stages; subclasses set the class attributes and `process`."""
+
+    name: ClassVar[str]
+    summary: ClassVar[str]
+    Params: ClassVar[type[Params]]
+    reads: ClassVar[tuple[str, ...]] = ()
+    writes: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, params: Any, setup: StageSetup) -> None:
+        self.params = params
+        self.setup = setup
+
+    def slots_read(self) -> tuple[str, ...]:
+        """Slots this instance reads (may depend on its parameters)."""
+        return self.reads
+
+    def slots_written(self) -> tuple[str, ...]:
+        """Slots this instance writes (may depend on its parameters)."""
+        return self.writes
+
+    def process(self, ctx: FrameContext) -> None:  # pragma: no cover - abstract
+        """Run on one frame: read slots from `ctx`, write results back into it."""
+        raise NotImplementedError
+
+
+REGISTRY: dict[str, type[Stage]] = {}
+
+
+def register(cls: type[Stage]) -> type[Stage]:
+    """Class decorator adding a stage to the registry under its `name`."""
+    if cls.name in REGISTRY:
+        raise RuntimeError(f"stage {cls.name!r} registered twice")
+    REGISTRY[cls.name] = cls
+    return cls
