@@ -44,7 +44,7 @@ PAD = 8  # background margin so sub-pixel camera shake never exposes an edge
 SHAKE_MAX_PX = 0.75
 # No clutter may enter this box; every obstacle projection must stay inside it.
 KEEP_OUT = (400.0, 185.0, 880.0, 535.0)  # x0, y0, x1, y1
-RED_HSV = (0, 215, 205)  # OpenCV HSV; B == G gives hue exactly 0
+RED_HSV = (179, 215, 205)  # OpenCV HSV; centred in the 175..5 band, away from beige
 
 Row = dict[str, Any]
 Bgr = tuple[int, int, int]
@@ -124,21 +124,22 @@ class Clutter:
 
 
 # Hand-placed around KEEP_OUT; hues are OpenCV (0..179). Orange at hue 13 and
-# magenta at 150 are the nearest-to-red distractors.
+# magenta at 148 are the nearest-to-red distractors. White and dark gray are
+# neutral (S 0..6): a faintly pink white pushed orange edges to hue 6.
 CLUTTER = (
-    Clutter("rect", (13, 230, 235), (150.0, 250.0), (120.0, 90.0), angle_deg=8.0),
-    Clutter("disc", (18, 225, 240), (1120.0, 360.0), (90.0, 90.0), (0.0, 170.0), 90.0),
-    Clutter("disc", (28, 200, 230), (300.0, 90.0), (100.0, 100.0)),
-    Clutter("rect", (60, 180, 170), (640.0, 630.0), (110.0, 70.0), (350.0, 0.0), 150.0),
-    Clutter(
+    Clutter("rect", (13, 230, 235), (150.0, 250.0), (120.0, 90.0), angle_deg=8.0),  # orange
+    Clutter("disc", (18, 225, 240), (1120.0, 360.0), (90.0, 90.0), (0.0, 170.0), 150.0),  # orange
+    Clutter("disc", (28, 200, 230), (300.0, 90.0), (100.0, 100.0)),  # yellow
+    Clutter("rect", (60, 180, 170), (640.0, 630.0), (110.0, 70.0), (350.0, 0.0), 150.0),  # green
+    Clutter(  # blue
         "rect", (110, 200, 180), (760.0, 95.0), (140.0, 70.0), (200.0, 0.0), 120.0, spin_deg=0.6
     ),
-    Clutter(
-        "tri", (150, 190, 200), (120.0, 470.0), (100.0, 100.0), (0.0, 50.0), 80.0, spin_deg=1.5
+    Clutter(  # magenta
+        "tri", (148, 190, 200), (120.0, 470.0), (100.0, 100.0), (0.0, 50.0), 80.0, spin_deg=1.5
     ),
-    Clutter("disc", (140, 170, 190), (80.0, 80.0), (70.0, 70.0)),
-    Clutter("rect", (0, 8, 245), (1150.0, 88.0), (150.0, 66.0)),
-    Clutter("rect", (0, 15, 65), (1180.0, 652.0), (140.0, 76.0)),
+    Clutter("disc", (140, 170, 190), (80.0, 80.0), (70.0, 70.0)),  # purple
+    Clutter("rect", (100, 6, 245), (1150.0, 88.0), (150.0, 66.0)),  # white
+    Clutter("rect", (0, 0, 65), (1180.0, 652.0), (140.0, 76.0)),  # dark gray
 )
 
 
@@ -354,7 +355,8 @@ def obstacle_coverage(p: Projection, roi: tuple[int, int, int, int]) -> np.ndarr
     """Fractional coverage (0..1) of the shape over roi (x, y, w, h).
 
     Drawn anti-aliased at SUPERSAMPLE x and area-averaged: cv2's LINE_AA fill
-    alone grows shapes by ~0.5 px with a vertical bias of similar size.
+    alone grows shapes by ~0.5 px with a vertical bias of similar size; at 8x
+    both shrink below 0.1 px, so the truth centre matches the pixels.
     """
     x, y, w, h = roi
     k = SUPERSAMPLE

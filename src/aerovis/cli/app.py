@@ -27,7 +27,10 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
-    context_settings={"help_option_names": ["-h", "--help"]},
+    # Plain help at a fixed width: the same text in a terminal, a pipe and cli/reference.md.
+    rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"], "terminal_width": 100,
+                      "max_content_width": 100},
 )
 
 

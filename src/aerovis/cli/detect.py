@@ -48,7 +48,7 @@ def _sigint_to(flag: _StopFlag) -> Iterator[None]:
 
 def detect(
     inputs: list[str] = typer.Argument(
-        ..., metavar="INPUT...", help="Video files, images, folders of images or quoted globs."
+        ..., metavar="INPUT", help="Video files, images, folders of images or quoted globs."
     ),
     pipeline: str = typer.Option(
         DEFAULT_PIPELINE, "--pipeline", "-p",
@@ -66,7 +66,7 @@ def detect(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress, warnings or summary."),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Also print the pipeline used."),
 ) -> None:
-    """Run a pipeline over INPUT... and write one JSON line per frame.
+    """Run a pipeline over each INPUT and write one JSON line per frame.
 
     Every processed frame gives a record, with an empty `detections` list where nothing was
     found. Exit 0 when all inputs were read, 3 when one could not be (the records of the

@@ -21,7 +21,7 @@ def _open(path: Path, name: str) -> cv2.VideoCapture:
     if not capture.isOpened():
         capture.release()
         raise InputError(
-            f"{name}: cannot be opened as a video or image",
+            f"{name}: cannot be opened as a video (not a video, or cut off before its index)",
             "check that it is a complete video file FFmpeg can read (mp4, mkv, avi, ts, ...)",
         )
     return capture

@@ -1,0 +1,70 @@
+"""Shared fixtures: the repository's samples and running the CLI in-process or as a process."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from aerovis.cli.app import main
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLES = REPO / "samples"
+CLIP = SAMPLES / "red-obstacle.mp4"
+CLIP_TRUTH = SAMPLES / "red-obstacle.truth.jsonl"
+IMAGES = SAMPLES / "images"
+IMAGES_TRUTH = SAMPLES / "images.truth.jsonl"
+PIPELINES = REPO / "pipelines"
+
+
+def read_jsonl(path: Path) -> list[dict[str, Any]]:
+    """Every line of a JSON-lines file, parsed."""
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+@dataclass
+class CliResult:
+    code: int
+    stdout: str
+    stderr: str
+
+    @property
+    def records(self) -> list[dict[str, Any]]:
+        return [json.loads(line) for line in self.stdout.splitlines()]
+
+
+@pytest.fixture
+def cli(capsys: pytest.CaptureFixture[str]):
+    """Run `aerovis ARGS...` in this process; returns exit code, stdout and stderr."""
+
+    def run(*args: str | Path) -> CliResult:
+        capsys.readouterr()
+        try:
+            main([str(a) for a in args])
+        except SystemExit as exit_:
+            code = int(exit_.code or 0)
+        else:  # pragma: no cover - main always exits
+            code = 0
+        out, err = capsys.readouterr()
+        return CliResult(code, out, err)
+
+    return run
+
+
+def run_process(*args: str | Path, **kwargs: Any) -> subprocess.CompletedProcess[str]:
+    """Run the installed `aerovis` console script as a separate process."""
+    env = {**os.environ, "NO_COLOR": "1"}
+    command = [sys.executable, "-m", "aerovis", *map(str, args)]
+    return subprocess.run(command, capture_output=True, text=True, env=env, timeout=120,
+                          **kwargs)
+
+
+@pytest.fixture(scope="session")
+def clip_truth() -> list[dict[str, Any]]:
+    return read_jsonl(CLIP_TRUTH)

@@ -1,0 +1,59 @@
+"""Behaviour that needs a real process: pipes that close early and Ctrl-C."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from conftest import CLIP, run_process
+
+
+def test_console_script_and_module_agree() -> None:
+    result = run_process("detect", CLIP, "-q", "--max-frames", "3")
+    assert result.returncode == 0 and len(result.stdout.splitlines()) == 3
+    assert run_process("--version").stdout.startswith("aerovis ")
+
+
+def test_head_closing_the_pipe_ends_quietly() -> None:
+    command = (f"{sys.executable} -m aerovis detect {CLIP} | head -1; "
+               "echo \"status=${PIPESTATUS[0]}\" >&2")
+    result = subprocess.run(["bash", "-c", command], capture_output=True, text=True,
+                            timeout=120)
+    assert len(result.stdout.splitlines()) == 1
+    json.loads(result.stdout)
+    assert result.stderr.strip().splitlines()[-1] == "status=0"
+    assert "Traceback" not in result.stderr and "Broken pipe" not in result.stderr
+
+
+def test_ctrl_c_leaves_only_complete_lines_and_exits_130(tmp_path: Path) -> None:
+    folder = tmp_path / "many"
+    folder.mkdir()
+    image = np.full((720, 1280, 3), 90, np.uint8)
+    cv2.circle(image, (640, 360), 80, (20, 20, 220), -1)
+    for i in range(400):
+        cv2.imwrite(str(folder / f"{i:04d}.png"), image, [cv2.IMWRITE_PNG_COMPRESSION, 0])
+    process = subprocess.Popen(
+        [sys.executable, "-m", "aerovis", "detect", str(folder)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "NO_COLOR": "1"},
+    )
+    assert process.stdout is not None
+    first = process.stdout.readline()
+    time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    rest, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    lines = [first, *rest.splitlines(keepends=True)]
+    assert all(line.endswith("\n") for line in lines)
+    records = [json.loads(line) for line in lines]
+    assert 1 <= len(records) < 400
+    assert [r["frame"] for r in records] == list(range(len(records)))
+    assert "interrupted" in stderr and "Traceback" not in stderr
