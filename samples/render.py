@@ -10,7 +10,8 @@ run to run.
 
 Pixel coordinates follow OpenCV: the centre of pixel (i, j) is at (i, j).
 
-Usage: ``python samples/render.py [--out DIR]`` (default: this folder).
+Usage: ``python samples/render.py [--out DIR] [--frames N] [--seed S]``; the
+default output folder is the one holding this script.
 """
 
 from __future__ import annotations
@@ -36,7 +37,8 @@ DEFAULT_FRAMES = 150
 DEFAULT_SEED = 2024
 SEGMENT_FRAMES = 30
 GAP_FRAMES = 6
-X264_OPTIONS = {"preset": "medium", "crf": "23", "threads": "1"}
+# crf 23 left occasional 2x2 chroma blocks on orange edges at hue 4..5, S ~100.
+X264_OPTIONS = {"preset": "medium", "crf": "20", "threads": "1"}
 
 SHIFT = 4  # fractional bits for cv2 drawing coordinates
 SUPERSAMPLE = 8  # obstacle coverage is drawn at 8x and area-averaged
@@ -44,10 +46,10 @@ PAD = 8  # background margin so sub-pixel camera shake never exposes an edge
 SHAKE_MAX_PX = 0.75
 # No clutter may enter this box; every obstacle projection must stay inside it.
 KEEP_OUT = (400.0, 185.0, 880.0, 535.0)  # x0, y0, x1, y1
-RED_HSV = (179, 215, 205)  # OpenCV HSV; centred in the 175..5 band, away from beige
+RED_HSV = (0, 215, 205)  # OpenCV HSV; B == G, hue 0 is the centre of the 175..5 band
 
 Row = dict[str, Any]
-Bgr = tuple[int, int, int]
+Triple = tuple[int, int, int]  # an OpenCV HSV or BGR colour
 
 
 @dataclass(frozen=True)
@@ -114,7 +116,7 @@ class Clutter:
     """A distractor of a non-red colour, optionally oscillating or spinning."""
 
     kind: str  # "rect" | "disc" | "tri"
-    hsv: Bgr
+    hsv: Triple
     centre: tuple[float, float]
     size: tuple[float, float]  # width, height in px (disc/tri: diameter)
     amp: tuple[float, float] = (0.0, 0.0)
@@ -163,6 +165,14 @@ def project(pose: Pose, shake: tuple[float, float]) -> Projection:
     half_w = scale * pose.obstacle.width_cm / 200.0
     half_h = scale * pose.obstacle.height_cm / 200.0
     return Projection(pose, u, v, half_w, half_h)
+
+
+def project_in_view(pose: Pose, shake: tuple[float, float]) -> Projection:
+    """Project, refusing poses that leave KEEP_OUT (and so could meet clutter)."""
+    proj = project(pose, shake)
+    if not _inside(projection_box(proj), KEEP_OUT):
+        raise ValueError(f"obstacle leaves the keep-out box: {proj}")
+    return proj
 
 
 def _inside(box: tuple[float, float, float, float], outer: Sequence[float]) -> bool:
@@ -254,17 +264,14 @@ def plan_clip(frames: int, seed: int) -> list[FramePlan]:
     plans = []
     for pose, (dx, dy) in zip(poses, shake, strict=True):
         jitter = (float(dx), float(dy))
-        proj = project(pose, jitter) if pose else None
-        if proj and not _inside(projection_box(proj), KEEP_OUT):
-            raise ValueError(f"obstacle leaves the keep-out box: {proj}")
-        plans.append(FramePlan(jitter, proj))
+        plans.append(FramePlan(jitter, project_in_view(pose, jitter) if pose else None))
     return plans
 
 
 # --------------------------------------------------------------------------- drawing
 
 
-def hsv_to_bgr(hsv: Bgr) -> Bgr:
+def hsv_to_bgr(hsv: Triple) -> Triple:
     """Convert one OpenCV HSV triple to BGR."""
     b, g, r = cv2.cvtColor(np.uint8([[hsv]]), cv2.COLOR_HSV2BGR)[0, 0]
     return int(b), int(g), int(r)
@@ -289,7 +296,8 @@ def make_background(rng: np.random.Generator) -> np.ndarray:
     """Beige wall over a gray floor, textured only in brightness.
 
     Texture and light are multiplicative luminance, so hue and saturation stay
-    those of the low-saturation base colours (S ~48 wall, ~10 floor).
+    those of the low-saturation base colours (S 48 wall, 6 floor). Both are
+    warm: a bluish floor blended with orange edges into red-range chroma.
     """
     h, w = HEIGHT + 2 * PAD, WIDTH + 2 * PAD
     ys, xs = np.mgrid[0:h, 0:w].astype(np.float32)
@@ -298,7 +306,7 @@ def make_background(rng: np.random.Generator) -> np.ndarray:
     base = np.where(
         wall[..., None],
         np.float32(hsv_to_bgr((17, 48, 190))),
-        np.float32(hsv_to_bgr((100, 10, 150))),
+        np.float32(hsv_to_bgr((20, 6, 150))),
     )
     texture = 0.07 * value_noise(rng, (h, w), 6)
     grain = value_noise(rng, (h, w), 80, octaves=2)
@@ -450,7 +458,10 @@ def render_clip(path: Path, frames: int = DEFAULT_FRAMES, seed: int = DEFAULT_SE
     scene, plans = build_scene(seed), plan_clip(frames, seed)
     path.parent.mkdir(parents=True, exist_ok=True)
     rows: list[Row] = []
-    with av.open(str(path), mode="w", format="mp4") as container:
+    # faststart puts the index first, as cameras that stream their recordings do: a copy cut
+    # short still opens and decodes up to the cut (the tests rely on that).
+    muxer_options = {"movflags": "+faststart"}
+    with av.open(str(path), mode="w", format="mp4", options=muxer_options) as container:
         stream = container.add_stream("libx264", rate=FPS, options=X264_OPTIONS)
         ctx = stream.codec_context
         ctx.width, ctx.height, ctx.pix_fmt = WIDTH, HEIGHT, "yuv420p"
@@ -482,7 +493,7 @@ def render_images(folder: Path) -> list[Row]:
     rows: list[Row] = []
     for name, obstacle, xyz, seed, frame in STILLS:
         pose = Pose(OBSTACLE_BY_NAME[obstacle], *xyz) if obstacle and xyz else None
-        proj = project(pose, (0.0, 0.0)) if pose else None
+        proj = project_in_view(pose, (0.0, 0.0)) if pose else None
         img = render_frame(build_scene(seed), frame, FramePlan((0.0, 0.0), proj))
         rel = f"images/{name}"
         cv2.imwrite(str(folder / rel), img, [cv2.IMWRITE_PNG_COMPRESSION, 9])

@@ -17,8 +17,9 @@ def _assert_same(record: dict, seed: tuple[int, int, float] | None, where: str) 
     (detection,) = record["detections"]
     b, a, radius = seed
     x, y = detection["center"]
-    # aerovis keeps the centroid's fraction (rounded to 0.01); the seed truncates it.
-    assert b <= x + 0.005 < b + 1 and a <= y + 0.005 < a + 1, (where, detection, seed)
+    # aerovis keeps the centroid's fraction, rounded to 0.01; the seed truncates it, so the
+    # true centroid lies in [b, b + 1) and its rounding in [b, b + 1].
+    assert b <= x <= b + 1 and a <= y <= a + 1, (where, detection, seed)
     assert abs(detection["radius_px"] - radius) < 1e-3 + 5e-4, (where, detection, seed)
     assert detection["label"] == "obstacle"
 

@@ -10,7 +10,7 @@ import typer
 
 from aerovis import __version__
 from aerovis.cli import detect, info
-from aerovis.cli.console import error
+from aerovis.cli.console import error, silence_stdout
 from aerovis.errors import AerovisError, ExitCode
 
 
@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> None:
         error("interrupted")
         code = ExitCode.INTERRUPTED
     except BrokenPipeError:
-        _silence_stdout()
+        silence_stdout()
         code = ExitCode.OK
     except Exception as exc:
         if os.environ.get("AEROVIS_DEBUG"):
@@ -83,10 +83,3 @@ def main(argv: list[str] | None = None) -> None:
               "(set AEROVIS_DEBUG=1 for the traceback and please report it)")
         code = ExitCode.INTERNAL
     sys.exit(int(code or 0))
-
-
-def _silence_stdout() -> None:
-    """After the reader of stdout went away (`| head`), keep Python from complaining at exit."""
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, sys.stdout.fileno())
-    os.close(devnull)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
 from rich.console import Console
@@ -35,6 +36,13 @@ class Messages:
 
     def wants_progress(self) -> bool:
         return not self.quiet and sys.stderr.isatty()
+
+
+def silence_stdout() -> None:
+    """After the reader of stdout went away (`| head`), keep Python from complaining at exit."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 def error(message: str) -> None:

@@ -11,7 +11,7 @@ from types import FrameType
 
 import typer
 
-from aerovis.cli.console import FrameProgress, Messages, profile_table
+from aerovis.cli.console import FrameProgress, Messages, profile_table, silence_stdout
 from aerovis.errors import ExitCode
 from aerovis.pipeline.loader import load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
@@ -87,6 +87,10 @@ def detect(
         with _sigint_to(stop), bar or nullcontext():
             stats = run_detect(runner, sources, [sink], progress=bar, warn=messages.warn,
                                stop_requested=stop)
+    except BrokenPipeError:
+        # The reader went away (`| head`): what it wanted was written; end quietly.
+        silence_stdout()
+        raise typer.Exit(ExitCode.OK) from None
     finally:
         sink.close()
     if profile:

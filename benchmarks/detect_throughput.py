@@ -1,0 +1,146 @@
+"""Throughput of `aerovis detect` against a bare OpenCV loop doing the same work.
+
+Both read the same 1280x720 H.264 clip in the same run: the bare loop decodes with
+`cv2.VideoCapture` and runs seed 000's algorithm inline, one frame after the other; aerovis runs
+the `red-obstacle` pipeline through its runner, JSON lines and all (to /dev/null). Rounds
+alternate so that both see the same machine state; the median of each is reported.
+
+    python benchmarks/detect_throughput.py [--frames 600] [--rounds 3]
+
+Prints frames/s of decoding alone, the bare loop, aerovis (in-process) and the `aerovis detect`
+command (a fresh process, start-up included), and the ratio aerovis / bare (goal: >= 1.0).
+Peak resident memory of the command is printed too, to show it does not grow with the clip.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from aerovis.pipeline.loader import load_pipeline_file
+from aerovis.pipeline.runtime import PipelineRunner
+from aerovis.pipeline.shipped import resolve_pipeline
+from aerovis.run import run_detect
+from aerovis.sinks.jsonl import JsonlSink
+from aerovis.sources.base import FrameSelection
+from aerovis.sources.video import VideoSource
+
+REPO = Path(__file__).resolve().parents[1]
+OUT = REPO / "benchmarks" / "out"
+
+
+def render_clip(frames: int) -> Path:
+    """A clip of `frames` frames from the samples renderer, cached under benchmarks/out."""
+    path = OUT / f"red-obstacle-{frames}.mp4"
+    if path.exists():
+        return path
+    spec = importlib.util.spec_from_file_location("render", REPO / "samples" / "render.py")
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    OUT.mkdir(parents=True, exist_ok=True)
+    module.render_clip(path, frames=frames)
+    return path
+
+
+def decode_only(path: Path) -> int:
+    capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+    count = 0
+    while capture.read()[0]:
+        count += 1
+    return count
+
+
+def bare_loop(path: Path) -> int:
+    """Seed 000's callback per frame, inline, as a hand-written OpenCV script would do it."""
+    lower, upper = np.array([0, 100, 20], np.uint8), np.array([5, 255, 255], np.uint8)
+    lower1, upper1 = np.array([175, 100, 20], np.uint8), np.array([179, 255, 255], np.uint8)
+    capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+    count = 0
+    while True:
+        ok, image = capture.read()
+        if not ok:
+            break
+        hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+        mask = cv2.add(cv2.inRange(hsv, lower, upper), cv2.inRange(hsv, lower1, upper1))
+        mask = cv2.dilate(cv2.erode(mask, None, iterations=2), None, iterations=2)
+        cnts = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)[-2]
+        if cnts:
+            c = max(cnts, key=cv2.contourArea)
+            cv2.minEnclosingCircle(c)
+            cv2.moments(c)
+        count += 1
+    return count
+
+
+def aerovis_in_process(path: Path) -> int:
+    runner = PipelineRunner(load_pipeline_file(resolve_pipeline("red-obstacle")))
+    with open(os.devnull, "w") as devnull:
+        stats = run_detect(runner, [VideoSource(path, FrameSelection())], [JsonlSink(devnull)])
+    return stats.frames
+
+
+def command_run(path: Path, repeat: int = 1) -> tuple[int, float]:
+    """Run `aerovis detect` on the clip (given `repeat` times); its frames and peak RSS, MiB."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "out.jsonl"
+        command = [sys.executable, "-m", "aerovis", "detect", *[str(path)] * repeat,
+                   "-q", "--out", str(out)]
+        process = subprocess.Popen(command)
+        _, status, usage = os.wait4(process.pid, 0)
+        process.returncode = os.waitstatus_to_exitcode(status)
+        if process.returncode != 0:
+            raise SystemExit(f"aerovis detect failed with exit code {process.returncode}")
+        return out.read_text().count("\n"), usage.ru_maxrss / 1024
+
+
+def aerovis_command(path: Path) -> int:
+    return command_run(path)[0]
+
+
+def timed(work: Callable[[Path], int], path: Path) -> float:
+    """Frames per second of one run of `work`."""
+    started = time.perf_counter()
+    frames = work(path)
+    return frames / (time.perf_counter() - started)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=600)
+    parser.add_argument("--rounds", type=int, default=3)
+    args = parser.parse_args()
+    path = render_clip(args.frames)
+    runs: dict[str, list[float]] = {"decode only": [], "bare OpenCV loop": [],
+                                   "aerovis (in-process)": [], "aerovis detect (command)": []}
+    work = [decode_only, bare_loop, aerovis_in_process, aerovis_command]
+    for _ in range(args.rounds):
+        for name, job in zip(runs, work, strict=True):
+            runs[name].append(timed(job, path))
+    print(f"clip: {path.name}, {args.frames} frames 1280x720 H.264, {os.cpu_count()} cores, "
+          f"OpenCV {cv2.__version__}, median of {args.rounds} rounds")
+    medians = {name: statistics.median(rates) for name, rates in runs.items()}
+    for name, rate in medians.items():
+        print(f"  {name:<26} {rate:8.1f} frames/s")
+    bare = medians["bare OpenCV loop"]
+    print(f"  ratio aerovis/bare: in-process {medians['aerovis (in-process)'] / bare:.2f}, "
+          f"command {medians['aerovis detect (command)'] / bare:.2f}  (goal >= 1.0)")
+    frames_1, peak_1 = command_run(path, repeat=1)
+    frames_4, peak_4 = command_run(path, repeat=4)
+    print(f"  peak RSS of the command: {peak_1:.0f} MiB for {frames_1} frames, "
+          f"{peak_4:.0f} MiB for {frames_4} frames (flat: frames stream through)")
+
+
+if __name__ == "__main__":
+    main()
