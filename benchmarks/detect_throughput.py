@@ -48,6 +48,7 @@ def render_clip(frames: int) -> Path:
     spec = importlib.util.spec_from_file_location("render", REPO / "samples" / "render.py")
     assert spec and spec.loader
     module = importlib.util.module_from_spec(spec)
+    sys.modules["render"] = module  # dataclasses look their module up while it loads
     spec.loader.exec_module(module)
     OUT.mkdir(parents=True, exist_ok=True)
     module.render_clip(path, frames=frames)

@@ -16,8 +16,16 @@ from aerovis.sources.base import FrameSelection
 _COUNT_SLACK = 0.02
 
 
+#: FFmpeg's decoder threads. aerovis decodes on a reader thread of its own beside the stages;
+#: one decoder thread there beats FFmpeg's frame threading, which fights the stages for the
+#: same cores (benchmarks/detect_throughput.py: about 390 against 290 frames/s on 2 cores).
+DECODER_THREADS = 1
+
+
 def _open(path: Path, name: str) -> cv2.VideoCapture:
-    capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+    capture = cv2.VideoCapture(
+        str(path), cv2.CAP_FFMPEG, [cv2.CAP_PROP_N_THREADS, DECODER_THREADS]
+    )
     if not capture.isOpened():
         capture.release()
         raise InputError(
