@@ -92,18 +92,30 @@ def aerovis_in_process(path: Path) -> int:
     return stats.frames
 
 
+# Runs the CLI and reports the process's own peak resident memory (VmHWM belongs to the new
+# process image; ru_maxrss would also count the benchmark's memory inherited through fork).
+_PEAK_WRAPPER = """
+import atexit, sys
+def report():
+    with open("/proc/self/status") as status:
+        sys.stderr.write(next(line for line in status if line.startswith("VmHWM:")))
+atexit.register(report)
+from aerovis.cli.app import main
+main(sys.argv[1:])
+"""
+
+
 def command_run(path: Path, repeat: int = 1) -> tuple[int, float]:
     """Run `aerovis detect` on the clip (given `repeat` times); its frames and peak RSS, MiB."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out.jsonl"
-        command = [sys.executable, "-m", "aerovis", "detect", *[str(path)] * repeat,
+        command = [sys.executable, "-c", _PEAK_WRAPPER, "detect", *[str(path)] * repeat,
                    "-q", "--out", str(out)]
-        process = subprocess.Popen(command)
-        _, status, usage = os.wait4(process.pid, 0)
-        process.returncode = os.waitstatus_to_exitcode(status)
-        if process.returncode != 0:
-            raise SystemExit(f"aerovis detect failed with exit code {process.returncode}")
-        return out.read_text().count("\n"), usage.ru_maxrss / 1024
+        result = subprocess.run(command, capture_output=True, text=True)
+        if result.returncode != 0:
+            raise SystemExit(f"aerovis detect failed ({result.returncode}): {result.stderr}")
+        peak_kib = int(result.stderr.split("VmHWM:")[1].split()[0])
+        return out.read_text().count("\n"), peak_kib / 1024
 
 
 def aerovis_command(path: Path) -> int:

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import pytest
@@ -21,6 +23,16 @@ CLIP_TRUTH = SAMPLES / "red-obstacle.truth.jsonl"
 IMAGES = SAMPLES / "images"
 IMAGES_TRUTH = SAMPLES / "images.truth.jsonl"
 PIPELINES = REPO / "pipelines"
+
+
+def load_sample_script(name: str) -> ModuleType:
+    """Import a renderer from samples/ (a folder of scripts, not a package)."""
+    spec = importlib.util.spec_from_file_location(name, SAMPLES / f"{name}.py")
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses look their module up while it loads
+    spec.loader.exec_module(module)
+    return module
 
 
 def read_jsonl(path: Path) -> list[dict[str, Any]]:

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import json
 import os
+import pty
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -57,3 +59,36 @@ def test_ctrl_c_leaves_only_complete_lines_and_exits_130(tmp_path: Path) -> None
     assert 1 <= len(records) < 400
     assert [r["frame"] for r in records] == list(range(len(records)))
     assert "interrupted" in stderr and "Traceback" not in stderr
+
+
+def test_progress_bar_shows_on_a_terminal_only() -> None:
+    master, slave = pty.openpty()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "aerovis", "detect", str(CLIP)],
+        stdout=subprocess.PIPE, stderr=slave, text=True,
+        env={**os.environ, "NO_COLOR": "1", "COLUMNS": "120"},
+    )
+    os.close(slave)
+    chunks: list[bytes] = []
+
+    def drain() -> None:  # keep reading so the child never blocks on a full terminal
+        while True:
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:
+                return
+            if not chunk:
+                return
+            chunks.append(chunk)
+
+    reader = threading.Thread(target=drain, daemon=True)
+    reader.start()
+    stdout, _ = process.communicate(timeout=120)
+    reader.join(timeout=10)
+    os.close(master)
+    screen = b"".join(chunks)
+    assert process.returncode == 0
+    assert len(stdout.splitlines()) == 150, "the bar never touches stdout"
+    text = screen.decode(errors="replace")
+    assert "fps" in text and "/150" in text
+    assert "aerovis: 150 frames" in text

@@ -157,3 +157,14 @@ def test_a_relative_pipeline_path_names_the_file_it_read(cli, tmp_path: Path, mo
     result = cli("validate", "mine.yaml")
     assert result.code == 0
     assert result.stdout.startswith("ok: mine.yaml: pipeline 'mine', 3 stages")
+
+
+def test_relative_paths_resolve_against_the_pipeline_file(tmp_path: Path, monkeypatch) -> None:
+    (tmp_path / "conf").mkdir()
+    pipeline = tmp_path / "conf" / "p.yaml"
+    pipeline.write_text(HEAD + TAIL)
+    monkeypatch.chdir(tmp_path)
+    spec = load_pipeline_file(Path("conf/p.yaml"))
+    setup = spec.stages[0].setup
+    assert setup.resolve("models/net.onnx") == tmp_path / "conf" / "models" / "net.onnx"
+    assert setup.resolve("/abs/net.onnx") == Path("/abs/net.onnx")

@@ -50,6 +50,11 @@ class StageSetup:
 
     base_dir: Path
 
+    def resolve(self, path: str | Path) -> Path:
+        """A path from a pipeline file: relative ones are relative to that file's folder."""
+        candidate = Path(path).expanduser()
+        return candidate if candidate.is_absolute() else self.base_dir / candidate
+
 
 class Stage:
     """Base class of all stages; subclasses set the class attributes and `process`."""
