@@ -114,8 +114,8 @@ def _h(area_m2: float, u: float, v: float) -> Entry:
     return Entry("hole", (u, v), area_m2=area_m2)
 
 
-# Hand-placed layouts. Every window type appears at least twice; the 0.20 m2 hole at 5 m and
-# the 0.22 m2 one at 6 m image to ~6500 and ~4950 px, under the report's 7000 px threshold.
+# Hand-placed layouts. Every window type appears at least twice. The 0.20 m2 holes at 5 and
+# 6 m and the 0.22 m2 one at 6 m image to 6480, 4500 and 4950 px, under the report's 7000 px.
 FACADES = (
     Facade("plain-2m", "plain", 2.0, 0.0, (_w(3, -0.6, -0.02, 2), _h(0.30, 0.7, 0.1)), 1),
     Facade(
@@ -147,7 +147,7 @@ FACADES = (
         "plain",
         6.0,
         0.0,
-        (_w(4, -2.9, -0.2), _w(1, -1.1, -0.6, 2), _w(3, 0.8, -0.3, 2), _h(0.35, 2.9, 0.9)),
+        (_w(4, -2.9, -0.2), _w(1, -1.1, -0.6, 2), _w(3, 0.8, -0.3, 2), _h(0.20, 2.9, 0.9)),
         5,
     ),
     Facade("brick-2m", "brick", 2.0, 0.0, (_w(2, -0.75, -0.1), _h(0.40, 0.6, 0.12)), 6),
@@ -278,9 +278,8 @@ def hole_outline(rng: np.random.Generator, entry: Entry) -> np.ndarray:
         sides = np.hypot(*edges.T)
         heading = np.arctan2(edges[:, 1], edges[:, 0])
         turn = np.abs(np.angle(np.exp(1j * (heading - np.roll(heading, 1)))))
-        if sides.max() <= HOLE_MAX_SIDE * sides.sum() and turn.min() >= math.radians(
-            HOLE_MIN_TURN_DEG
-        ):
+        sharp = turn.min() >= math.radians(HOLE_MIN_TURN_DEG)
+        if sharp and sides.max() <= HOLE_MAX_SIDE * sides.sum():
             break
     pts *= math.sqrt(entry.area_m2 / polygon_area(pts))
     mid = (pts.min(axis=0) + pts.max(axis=0)) / 2.0
@@ -310,9 +309,8 @@ def check_layout(facade: Facade, placed: Sequence[Placed]) -> None:
         poly = apply_h(h, p.outline)
         x0, y0 = poly.min(axis=0)
         x1, y1 = poly.max(axis=0)
-        if x0 < MARGIN_PX or y0 < MARGIN_PX or x1 > WIDTH - 1 - MARGIN_PX:
-            raise ValueError(f"{facade.name}: {p.entry} leaves the frame")
-        if y1 > HEIGHT - 1 - MARGIN_PX:
+        right, bottom = WIDTH - 1 - MARGIN_PX, HEIGHT - 1 - MARGIN_PX
+        if min(x0, y0) < MARGIN_PX or x1 > right or y1 > bottom:
             raise ValueError(f"{facade.name}: {p.entry} leaves the frame")
         for b in boxes:
             apart = x0 > b[2] + GAP_PX or b[0] > x1 + GAP_PX

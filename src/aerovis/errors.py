@@ -54,3 +54,9 @@ class InputError(AerovisError):
     """An input could not be opened or read (exit 3)."""
 
     exit_code = ExitCode.INPUT
+
+
+class CalibrationError(AerovisError):
+    """A calibration file is missing, malformed or does not fit the frames (exit 2)."""
+
+    exit_code = ExitCode.USAGE

@@ -31,6 +31,8 @@ class Blob:
     bbox: tuple[int, int, int, int]
     center: tuple[float, float]
     label: str | None = None
+    #: The simplified polygon of the outline, once a `polygon` stage ran.
+    approx: np.ndarray | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
 

@@ -1,6 +1,21 @@
 """The built-in stages; importing this package registers them all."""
 
-from aerovis.stages import circle, color, contours, emit, morphology
+from aerovis.stages import (
+    circle,
+    classify,
+    color,
+    contours,
+    edges,
+    emit,
+    filters,
+    metric,
+    morphology,
+    polygon,
+    undistort,
+)
 from aerovis.stages.base import REGISTRY, FrameContext, Stage
 
-__all__ = ["REGISTRY", "FrameContext", "Stage", "circle", "color", "contours", "emit", "morphology"]
+__all__ = [
+    "REGISTRY", "FrameContext", "Stage", "circle", "classify", "color", "contours", "edges",
+    "emit", "filters", "metric", "morphology", "polygon", "undistort",
+]

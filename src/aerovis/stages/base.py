@@ -9,19 +9,25 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
 from aerovis.frame import Blob, Detection, Frame
 
+if TYPE_CHECKING:
+    from aerovis.calibration import Calibration
+
 #: The named slots a frame's context can hold, with what each is.
 SLOTS: dict[str, str] = {
     "image": "the decoded BGR frame (uint8, HxWx3)",
     "hsv": "the frame in OpenCV HSV (H 0..179, S and V 0..255)",
+    "gray": "the frame in grayscale (uint8, HxW)",
     "mask": "a binary mask (uint8, 0 or 255)",
+    "edges": "a binary edge map (uint8, 0 or 255), e.g. from canny",
     "contours": "candidate regions (contours with area, box and centre)",
+    "polygons": "the contours' simplified polygons (vertex counts), from `polygon`",
     "detections": "labelled detections written to the output",
 }
 
@@ -39,16 +45,25 @@ class FrameContext:
     frame: Frame
     image: np.ndarray
     hsv: np.ndarray | None = None
+    gray: np.ndarray | None = None
     mask: np.ndarray | None = None
+    edges: np.ndarray | None = None
+    #: Camera-to-wall distance for this frame (`--distance`, `--distance-log`), if known.
+    distance_m: float | None = None
+    #: Problems that did not stop the frame (e.g. no distance for metric fields); the runner
+    #: counts them over the run.
+    warnings: list[str] = field(default_factory=list)
     contours: list[Blob] = field(default_factory=list)
     detections: list[Detection] = field(default_factory=list)
 
 
 @dataclass(frozen=True, slots=True)
 class StageSetup:
-    """What a stage may need at construction: where relative paths resolve from."""
+    """What a stage may need at construction: where relative paths resolve from, and the
+    calibration given on the command line (`--calibration`), if any."""
 
     base_dir: Path
+    calibration: Calibration | None = None
 
     def resolve(self, path: str | Path) -> Path:
         """A path from a pipeline file: relative ones are relative to that file's folder."""

@@ -1,8 +1,10 @@
-"""`contours`: outlines of the mask's regions, filtered by area and ranked.
+"""`contours`: outlines of a binary image's regions, filtered by area and ranked.
 
-Inputs: mask. Outputs: contours.
-Each region gets its area (`cv2.contourArea`), bounding box and moments centroid; seed 000
-keeps only the largest (`max(cnts, key=cv2.contourArea)`, first one on ties).
+Inputs: mask or edges (`on`). Outputs: contours.
+Each region gets its area (`cv2.contourArea`), bounding box and moments centroid. Seed 000
+keeps only the largest (`max(cnts, key=cv2.contourArea)`, first one on ties); seed 001 keeps
+those above 7000 px. A minimum in square metres (`min_area_m2`) follows the distance, so a
+small hole far away is not dropped the way a fixed pixel threshold drops it.
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from aerovis.frame import Blob
-from aerovis.stages.base import FrameContext, Params, Stage, register
+from aerovis.stages.base import FrameContext, Params, Stage, StageSetup, register
+from aerovis.stages.scale import WallScale, stage_calibration
 
 _RETRIEVAL = {"external": cv2.RETR_EXTERNAL, "all": cv2.RETR_LIST}
 
@@ -23,8 +26,17 @@ class ContoursParams(Params):
     retrieval: Literal["external", "all"] = Field(
         "external", description="outer outlines only, or every outline including holes"
     )
-    min_area_px: float = Field(0.0, ge=0, description="drop regions smaller than this, px^2")
+    on: Literal["mask", "edges"] = Field("mask", description="which binary image to trace")
+    min_area_px: float | None = Field(
+        None, ge=0, description="keep regions whose area is above this, px^2"
+    )
     max_area_px: float | None = Field(None, gt=0, description="drop regions larger, px^2")
+    min_area_m2: float | None = Field(
+        None, gt=0, description="keep regions above this, m^2 (needs a calibration and distance)"
+    )
+    calibration: str | None = Field(
+        None, description="calibration file for min_area_m2 (--calibration wins)"
+    )
     keep: Literal["largest", "top_k", "all"] = Field(
         "all", description="which regions go on: the largest, the k largest, or all"
     )
@@ -32,7 +44,8 @@ class ContoursParams(Params):
 
     @model_validator(mode="after")
     def _area_bounds_ordered(self) -> ContoursParams:
-        if self.max_area_px is not None and self.max_area_px < self.min_area_px:
+        low = self.min_area_px
+        if self.max_area_px is not None and low is not None and self.max_area_px < low:
             raise ValueError("max_area_px must not be below min_area_px")
         return self
 
@@ -57,13 +70,37 @@ class Contours(Stage):
     reads = ("mask",)
     writes = ("contours",)
 
+    def __init__(self, params: ContoursParams, setup: StageSetup) -> None:
+        super().__init__(params, setup)
+        self._scale = (
+            WallScale(stage_calibration(params.calibration, setup, self.name))
+            if params.min_area_m2 is not None else None
+        )
+
+    def slots_read(self) -> tuple[str, ...]:
+        return (self.params.on,)
+
+    def _min_area_px(self, ctx: FrameContext) -> float | None:
+        """The pixel threshold for this frame: the larger of the px and the metric one."""
+        p: ContoursParams = self.params
+        low = p.min_area_px
+        if self._scale is not None and p.min_area_m2 is not None:
+            px_per_m = self._scale.px_per_m(ctx)
+            if px_per_m is not None:
+                metric = p.min_area_m2 * px_per_m**2
+                low = metric if low is None else max(low, metric)
+        return low
+
     def process(self, ctx: FrameContext) -> None:
         p: ContoursParams = self.params
-        found, _ = cv2.findContours(ctx.mask, _RETRIEVAL[p.retrieval], cv2.CHAIN_APPROX_SIMPLE)
+        image = getattr(ctx, p.on)
+        found, _ = cv2.findContours(image, _RETRIEVAL[p.retrieval], cv2.CHAIN_APPROX_SIMPLE)
         blobs = [blob_from_contour(c) for c in found]
+        low = self._min_area_px(ctx)
         blobs = [
             b for b in blobs
-            if b.area_px >= p.min_area_px and (p.max_area_px is None or b.area_px <= p.max_area_px)
+            if (low is None or b.area_px > low)
+            and (p.max_area_px is None or b.area_px <= p.max_area_px)
         ]
         if p.keep == "largest":
             # max() returns the first of equal areas, as the seed's callback does.

@@ -1,6 +1,6 @@
-"""`morphology`: erode, dilate, open or close a binary mask.
+"""`morphology`: erode, dilate, open or close a binary image (the mask, or the edges).
 
-Inputs: mask. Outputs: mask.
+Inputs: mask or edges (`on`). Outputs: the same.
 Seed 000 calls `cv2.erode(mask, None, iterations=2)`: a `None` kernel is OpenCV's 3x3
 rectangle, the default here.
 """
@@ -28,6 +28,7 @@ class MorphologyParams(Params):
     kernel_px: int = Field(3, ge=1, le=255, description="kernel width and height, px")
     shape: Literal["rect", "ellipse", "cross"] = Field("rect", description="kernel shape")
     iterations: int = Field(1, ge=0, le=100, description="times the operation is applied")
+    on: Literal["mask", "edges"] = Field("mask", description="which binary image to change")
 
 
 @register
@@ -44,9 +45,16 @@ class Morphology(Stage):
         self._kernel = cv2.getStructuringElement(_SHAPES[params.shape], size)
         self._op = _OPS[params.op]
 
+    def slots_read(self) -> tuple[str, ...]:
+        return (self.params.on,)
+
+    def slots_written(self) -> tuple[str, ...]:
+        return (self.params.on,)
+
     def process(self, ctx: FrameContext) -> None:
-        if self.params.iterations == 0:
+        p: MorphologyParams = self.params
+        if p.iterations == 0:
             return
-        ctx.mask = cv2.morphologyEx(
-            ctx.mask, self._op, self._kernel, iterations=self.params.iterations
-        )
+        image = getattr(ctx, p.on)
+        setattr(ctx, p.on, cv2.morphologyEx(image, self._op, self._kernel,
+                                             iterations=p.iterations))
