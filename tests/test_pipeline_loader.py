@@ -9,6 +9,7 @@ import pytest
 from aerovis.errors import PipelineError
 from aerovis.pipeline.loader import load_pipeline_file, load_pipeline_text
 from aerovis.pipeline.shipped import resolve_pipeline, shipped_pipelines
+from aerovis.stages import REGISTRY
 
 HEAD = "version: 1\nstages:\n  - hsv_mask: {ranges: [[[0, 100, 20], [5, 255, 255]]]}\n"
 TAIL = "  - contours: {}\n  - emit: {}\n"
@@ -46,7 +47,7 @@ BAD = {
     "unknown stage": (
         "version: 1\nstages:\n  - hsvmask: {}\n",
         "x.yaml:3: stages[0]: unknown stage 'hsvmask' (did you mean 'hsv_mask'?); valid stages: "
-        "contours, emit, enclosing_circle, hsv_mask, morphology",
+        + ", ".join(sorted(REGISTRY)),
     ),
     "unknown key": (
         HEAD + "  - morphology: {op: erode, iteration: 2}\n" + TAIL,
