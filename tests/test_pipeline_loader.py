@@ -82,7 +82,7 @@ BAD = {
     "reads before written": (
         "version: 1\nstages:\n  - contours: {}\n  - emit: {}\n",
         "x.yaml:3: stages[0].contours: reads `mask`, which no earlier stage writes; "
-        "put one of hsv_mask before it",
+        "put one of hsv_mask, intensity_mask before it",
     ),
     "nothing emitted": (HEAD + "  - contours: {}\n", "no stage writes detections"),
     "max below min area": (
@@ -169,3 +169,9 @@ def test_relative_paths_resolve_against_the_pipeline_file(tmp_path: Path, monkey
     setup = spec.stages[0].setup
     assert setup.resolve("models/net.onnx") == tmp_path / "conf" / "models" / "net.onnx"
     assert setup.resolve("/abs/net.onnx") == Path("/abs/net.onnx")
+
+
+def test_yaml_words_like_on_stay_keys() -> None:
+    text = HEAD + "  - morphology: {op: close, on: mask}\n" + TAIL
+    spec = load_pipeline_text(text, "x.yaml", Path("."))
+    assert spec.stages[1].params.on == "mask"

@@ -11,8 +11,10 @@ from types import FrameType
 
 import typer
 
+from aerovis.calibration import load_calibration
 from aerovis.cli.console import FrameProgress, Messages, profile_table, silence_stdout
-from aerovis.errors import ExitCode
+from aerovis.distance import DistanceOf, constant_distance, load_distance_log
+from aerovis.errors import ExitCode, UsageError
 from aerovis.pipeline.loader import load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import DEFAULT_PIPELINE, resolve_pipeline
@@ -62,6 +64,20 @@ def detect(
         None, "--max-frames", min=1, help="Process at most N frames of each input."
     ),
     stride: int = typer.Option(1, "--stride", min=1, help="Process every N-th frame."),
+    calibration: Path | None = typer.Option(
+        None, "--calibration", "-c", help="Camera calibration YAML for the metric stages."
+    ),
+    distance: float | None = typer.Option(
+        None, "--distance", help="Camera-to-wall distance in metres, for every frame."
+    ),
+    distance_log: Path | None = typer.Option(
+        None, "--distance-log",
+        help="CSV or JSON lines of `t` (s) or `frame` with `distance_m`, e.g. a sonar log.",
+    ),
+    distance_tolerance: float | None = typer.Option(
+        None, "--distance-tolerance", min=0,
+        help="How far (s or frames) a log entry may be from a frame [default: 0.5 s, 15 frames].",
+    ),
     profile: bool = typer.Option(False, "--profile", help="Print time per stage on stderr."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress, warnings or summary."),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Also print the pipeline used."),
@@ -73,14 +89,16 @@ def detect(
     others, and of the frames before the break, are complete), 130 when interrupted.
     """
     messages = Messages(quiet=quiet, verbose=verbose)
-    spec = load_pipeline_file(resolve_pipeline(pipeline))
+    distance_of = _distance_source(distance, distance_log, distance_tolerance)
+    camera = load_calibration(calibration) if calibration else None
+    spec = load_pipeline_file(resolve_pipeline(pipeline), calibration=camera)
     if verbose:
         messages.info(f"pipeline {spec.name} ({spec.path}): "
                       + " -> ".join(s.name for s in spec.stages))
     selection = FrameSelection(start=start, stride=stride, max_frames=max_frames)
     sources = resolve_inputs(inputs, selection, messages.warn)
     sink = JsonlSink.to_file(out) if out else JsonlSink(sys.stdout)
-    runner = PipelineRunner(spec, profile=profile)
+    runner = PipelineRunner(spec, profile=profile, distance_of=distance_of)
     stop = _StopFlag()
     bar = FrameProgress(messages.console) if messages.wants_progress() else None
     try:
@@ -95,8 +113,22 @@ def detect(
         sink.close()
     if profile:
         print(profile_table(runner.timings, stats.frames, stats.seconds), file=sys.stderr)
+    for warning, frames in runner.warnings.items():
+        messages.warn(f"{frames} frame(s): {warning}")
     _summarise(stats, messages)
     raise typer.Exit(_exit_code(stats))
+
+
+def _distance_source(
+    distance: float | None, log: Path | None, tolerance: float | None
+) -> DistanceOf | None:
+    if distance is not None and log is not None:
+        raise UsageError("give --distance or --distance-log, not both")
+    if distance is not None:
+        return constant_distance(distance)
+    if log is not None:
+        return load_distance_log(log, tolerance)
+    return None
 
 
 def _summarise(stats: RunStats, messages: Messages) -> None:

@@ -13,7 +13,8 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from aerovis.errors import PipelineError
+from aerovis.calibration import Calibration
+from aerovis.errors import AerovisError, PipelineError
 from aerovis.pipeline.errors_format import describe_validation, format_path, suggest
 from aerovis.pipeline.located_yaml import KeyPath, LocatedDocument, parse_located
 from aerovis.stages import REGISTRY
@@ -42,15 +43,19 @@ class _Reporter:
         self.doc = doc
         self.filename = filename
 
-    def error(self, path: KeyPath, message: str, hint: str | None = None) -> PipelineError:
+    def where(self, path: KeyPath) -> str:
+        """`file:line: key.path` for a key path."""
         line = self.doc.line_of(path)
-        where = f"{self.filename}:{line}" if line else self.filename
+        location = f"{self.filename}:{line}" if line else self.filename
         key = format_path(path)
-        return PipelineError(f"{where}: {key + ': ' if key else ''}{message}", hint)
+        return f"{location}: {key}" if key else location
+
+    def error(self, path: KeyPath, message: str, hint: str | None = None) -> PipelineError:
+        return PipelineError(f"{self.where(path)}: {message}", hint)
 
 
-def load_pipeline_file(path: Path) -> PipelineSpec:
-    """Read and validate a pipeline file."""
+def load_pipeline_file(path: Path, calibration: Calibration | None = None) -> PipelineSpec:
+    """Read and validate a pipeline file; `calibration` is the command line's, if any."""
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -61,12 +66,12 @@ def load_pipeline_file(path: Path) -> PipelineSpec:
     except (OSError, UnicodeDecodeError) as exc:
         raise PipelineError(f"cannot read pipeline file {path}: {exc}") from None
     return load_pipeline_text(text, filename=str(path), base_dir=path.resolve().parent,
-                              default_name=path.stem, path=path)
+                              default_name=path.stem, path=path, calibration=calibration)
 
 
 def load_pipeline_text(
     text: str, filename: str, base_dir: Path, default_name: str = "pipeline",
-    path: Path | None = None,
+    path: Path | None = None, calibration: Calibration | None = None,
 ) -> PipelineSpec:
     """Validate pipeline YAML given as text; relative paths resolve against `base_dir`."""
     doc = parse_located(text, filename)
@@ -90,7 +95,7 @@ def load_pipeline_text(
             ("stages",), "the pipeline has no stages",
             "list at least one, e.g. `stages: [{hsv_mask: {...}}, {contours: {}}, {emit: {}}]`",
         )
-    setup = StageSetup(base_dir=base_dir)
+    setup = StageSetup(base_dir=base_dir, calibration=calibration)
     stages = [_build_stage(i, item, setup, report) for i, item in enumerate(raw_stages)]
     _check_data_flow(stages, report)
     return PipelineSpec(name=name, description=description, path=path, stages=stages)
@@ -147,6 +152,8 @@ def _build_stage(index: int, item: Any, setup: StageSetup, report: _Reporter) ->
         raise report.error((*where, *rel), message + extra) from None
     try:
         return cls(params, setup)
+    except AerovisError as exc:
+        raise type(exc)(f"{report.where(where)}: {exc.message}", exc.hint) from None
     except (OSError, ValueError) as exc:
         raise report.error(where, str(exc)) from None
 

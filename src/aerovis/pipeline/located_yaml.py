@@ -65,7 +65,8 @@ def _build(
                 raise PipelineError(
                     f"{filename}:{key_node.start_mark.line + 1}: keys must be plain words"
                 )
-            key = loader.construct_object(key_node)
+            # Keys are names: keep them as written, so `on:` is not YAML 1.1's boolean true.
+            key = key_node.value
             if key in result:
                 raise PipelineError(
                     f"{filename}:{key_node.start_mark.line + 1}: duplicate key {key!r}",

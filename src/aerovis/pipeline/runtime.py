@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import time
+from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from aerovis.frame import Detection, Frame
@@ -25,7 +27,11 @@ class PipelineRunner:
 
     spec: PipelineSpec
     profile: bool = False
+    #: Camera-to-wall distance of a frame, for the metric stages (None: unknown).
+    distance_of: Callable[[Frame], float | None] | None = None
     timings: list[StageTiming] = field(init=False)
+    #: How many frames raised each non-fatal warning (e.g. no distance).
+    warnings: Counter[str] = field(init=False, default_factory=Counter)
 
     def __post_init__(self) -> None:
         self.timings = [
@@ -34,14 +40,16 @@ class PipelineRunner:
 
     def process(self, frame: Frame) -> list[Detection]:
         """The detections of one frame."""
-        ctx = FrameContext(frame=frame, image=frame.image)
+        distance = self.distance_of(frame) if self.distance_of is not None else None
+        ctx = FrameContext(frame=frame, image=frame.image, distance_m=distance)
         if not self.profile:
             for stage in self.spec.stages:
                 stage.process(ctx)
-            return ctx.detections
-        for stage, timing in zip(self.spec.stages, self.timings, strict=True):
-            started = time.perf_counter()
-            stage.process(ctx)
-            timing.seconds += time.perf_counter() - started
-            timing.calls += 1
+        else:
+            for stage, timing in zip(self.spec.stages, self.timings, strict=True):
+                started = time.perf_counter()
+                stage.process(ctx)
+                timing.seconds += time.perf_counter() - started
+                timing.calls += 1
+        self.warnings.update(set(ctx.warnings))
         return ctx.detections

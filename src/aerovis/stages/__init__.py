@@ -8,6 +8,7 @@ from aerovis.stages import (
     edges,
     emit,
     filters,
+    intensity,
     metric,
     morphology,
     polygon,
@@ -17,5 +18,5 @@ from aerovis.stages.base import REGISTRY, FrameContext, Stage
 
 __all__ = [
     "REGISTRY", "FrameContext", "Stage", "circle", "classify", "color", "contours", "edges",
-    "emit", "filters", "metric", "morphology", "polygon", "undistort",
+    "emit", "filters", "intensity", "metric", "morphology", "polygon", "undistort",
 ]

@@ -36,6 +36,9 @@ class MetricAreaParams(Params):
         None, description="calibration file, relative to the pipeline (--calibration wins)"
     )
     drone: Drone | None = Field(None, description="cross-section for `passable` (null: no check)")
+    optional: bool = Field(
+        False, description="without any calibration, add nothing instead of refusing to run"
+    )
 
 
 def oriented_size_px(points: np.ndarray) -> tuple[float, float]:
@@ -69,9 +72,14 @@ class MetricArea(Stage):
 
     def __init__(self, params: MetricAreaParams, setup: StageSetup) -> None:
         super().__init__(params, setup)
-        self._scale = WallScale(stage_calibration(params.calibration, setup, self.name))
+        uncalibrated = setup.calibration is None and params.calibration is None
+        self._scale = None if uncalibrated and params.optional else WallScale(
+            stage_calibration(params.calibration, setup, self.name)
+        )
 
     def process(self, ctx: FrameContext) -> None:
+        if self._scale is None:
+            return
         drone: Drone | None = self.params.drone
         px_per_m = self._scale.px_per_m(ctx)
         if px_per_m is None and ctx.contours:

@@ -1,0 +1,27 @@
+# Entry points (windows and holes) on a wall, robust to textured walls and far, small
+# openings. Openings are found as regions much darker (glass, interiors) or brighter (white
+# frames) than the wall itself, relative to the frame's own brightness, instead of from edges,
+# which a brick wall is full of. A closing joins frame, mullions and panes into one region.
+version: 1
+name: entry-points
+description: Windows and holes on plain or brick walls; metric area with a calibration.
+stages:
+  - blur: {kind: median, kernel_px: 5}
+  - gray
+  - intensity_mask:
+      dark: {percentile: 25, factor: 0.6, weak_factor: 0.85}
+      bright: {percentile: 95, offset: 20}
+  - morphology: {op: close, kernel_px: 7, shape: rect, iterations: 1}
+  - morphology: {op: open, kernel_px: 5, shape: rect, iterations: 1}
+  - contours: {retrieval: external, min_area_px: 1500}
+  - polygon: {epsilon_fraction: 0.02, hull: false}
+  - classify:
+      rules:
+        - {label: window, vertices: [4, 5], min_rectangularity: 0.85}
+      default: hole
+  # With --calibration (and --distance or --distance-log): area_m2, width_m, height_m, and
+  # whether a 0.30 x 0.15 m drone passes with 5 cm to spare on every side.
+  - metric_area:
+      optional: true
+      drone: {width_m: 0.30, height_m: 0.15, margin_m: 0.05}
+  - emit: {label: entry}

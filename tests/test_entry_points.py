@@ -1,0 +1,89 @@
+"""Seed 001's entry points: the paper pipeline against a transcription of the report, and the
+entry-points pipeline against the facades' ground truth."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import cv2
+import jsonschema
+
+from aerovis.schemas import load_schema
+from conftest import REPO, SAMPLES, read_jsonl
+from seed001_transcription import seed_get_contours
+
+FACADES = read_jsonl(SAMPLES / "facades" / "truth.jsonl")
+CALIBRATION = REPO / "calibrations" / "sample-1280x720.yaml"
+sys.path.insert(0, str(REPO / "benchmarks"))
+import entry_points  # noqa: E402  (the benchmark's scoring is the one tested here)
+
+
+def test_paper_pipeline_equals_the_reports_get_contours(cli) -> None:
+    for row in FACADES:
+        path = SAMPLES / row["file"]
+        result = cli("detect", path, "--pipeline", "entry-points-paper", "-q")
+        assert result.code == 0, result.stderr
+        (record,) = result.records
+        ours = [(d["label"], d["center"], d["area_px"]) for d in record["detections"]]
+        seed = seed_get_contours(cv2.imread(str(path)))
+        assert len(ours) == len(seed), row["file"]
+        for (label, center, area), (s_label, s_center, s_area) in zip(ours, seed, strict=True):
+            assert label == s_label, row["file"]
+            # the seed truncates w/2 and h/2; aerovis keeps the half pixel
+            assert [int(center[0] - 0.25), int(center[1] - 0.25)] == list(s_center) or \
+                all(abs(a - b) <= 0.5 for a, b in zip(center, s_center, strict=True))
+            assert abs(area - s_area) <= 0.05, row["file"]
+
+
+def test_entry_points_pipeline_meets_its_accuracy_goals() -> None:
+    score = entry_points.evaluate("entry-points", FACADES)
+    assert score["recall_pct"] >= 95, score
+    assert score["classification_pct"] >= 95, score
+    assert score["false_detections"] == 0, score
+    assert score["area_error_facing_pct"] <= 3.0, score
+
+
+def test_paper_pipeline_fails_where_the_issue_says() -> None:
+    score = entry_points.evaluate("entry-points-paper", FACADES)
+    assert score["recall_pct"] < 60, score  # brick walls become one contour
+
+
+def test_bare_walls_give_no_detection(cli) -> None:
+    for name in ("plain-bare-3m.jpg", "brick-bare-3m.jpg"):
+        result = cli("detect", SAMPLES / "facades" / name, "-p", "entry-points", "-q")
+        assert result.records[0]["detections"] == [], name
+
+
+def test_metric_output_with_calibration_and_distance(cli) -> None:
+    row = next(r for r in FACADES if r["file"] == "facades/plain-3m.jpg")
+    result = cli("detect", SAMPLES / row["file"], "-p", "entry-points", "--calibration",
+                 CALIBRATION, "--distance", "3", "-q")
+    assert result.code == 0, result.stderr
+    (record,) = result.records
+    jsonschema.Draft202012Validator(load_schema()).validate(record)
+    windows = [d for d in record["detections"] if d["label"] == "window"]
+    truth = sorted(o["area_m2"] for o in row["objects"] if o["label"] == "window")
+    assert sorted(round(d["area_m2"], 2) for d in windows) == truth
+    for d in windows:
+        assert d["vertices"] == 4 and len(d["polygon"]) == 4
+        assert d["width_m"] > 0.3 and d["height_m"] > 0.4
+
+
+def test_a_far_small_hole_survives_a_metric_threshold(cli, tmp_path: Path) -> None:
+    """0.2 m2 at 6 m is about 4500 px: a 7000 px threshold drops it, 0.1 m2 does not."""
+    text = (REPO / "pipelines" / "entry-points.yaml").read_text()
+    metric = tmp_path / "metric.yaml"
+    metric.write_text(text.replace("min_area_px: 1500", "min_area_px: 7000"))
+    row = next(r for r in FACADES if r["file"] == "facades/plain-6m.jpg")
+    hole_area = min(o["area_m2"] for o in row["objects"] if o["label"] == "hole")
+    assert hole_area == 0.2
+    fixed = cli("detect", SAMPLES / row["file"], "-p", metric, "-q").records[0]
+    metric.write_text(text.replace("min_area_px: 1500", "min_area_m2: 0.1"))
+    scaled = cli("detect", SAMPLES / row["file"], "-p", metric, "-c", CALIBRATION,
+                 "--distance", "6", "-q").records[0]
+    holes = [d for d in scaled["detections"] if d["label"] == "hole"]
+    assert len(holes) == 1 and abs(holes[0]["area_m2"] - 0.2) < 0.02
+    assert not [d for d in fixed["detections"] if d["label"] == "hole"]
+    json.dumps(scaled)
