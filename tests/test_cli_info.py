@@ -41,9 +41,10 @@ def test_stages_json_is_machine_readable(cli) -> None:
 def test_pipelines_lists_the_shipped_ones(cli) -> None:
     result = cli("pipelines")
     assert result.code == 0
-    assert result.stdout.startswith("red-obstacle-paper  Seed 000's")
+    assert "red-obstacle-paper  Seed 000's" in result.stdout
     rows = json.loads(cli("pipelines", "--json").stdout)
-    assert [r["name"] for r in rows] == ["red-obstacle-paper", "red-obstacle"]
+    assert [r["name"] for r in rows] == ["entry-points", "entry-points-paper", "red-obstacle",
+                                         "red-obstacle-paper"]
 
 
 def test_validate_reports_the_chain(cli) -> None:

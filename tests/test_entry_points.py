@@ -11,6 +11,7 @@ import cv2
 import jsonschema
 
 from aerovis.schemas import load_schema
+
 from conftest import REPO, SAMPLES, read_jsonl
 from seed001_transcription import seed_get_contours
 

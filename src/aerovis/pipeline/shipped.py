@@ -24,7 +24,7 @@ def shipped_pipelines() -> dict[str, Path]:
     folder = shipped_dir()
     if not folder.is_dir():
         return {}
-    return {p.stem: p for p in sorted(folder.glob("*.yaml"))}
+    return {p.stem: p for p in sorted(folder.glob("*.yaml"), key=lambda p: p.stem)}
 
 
 def resolve_pipeline(name_or_path: str) -> Path:
