@@ -1,0 +1,143 @@
+"""`aerovis calibrate`: a reference object at a known distance, chessboards, and refusals."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from aerovis.calibration import load_calibration
+
+from conftest import SAMPLES
+
+REFERENCE = SAMPLES / "facades" / "calibration-type1-1m.jpg"
+
+
+def test_reference_calibration_writes_the_focal_length(cli, tmp_path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    result = cli("calibrate", REFERENCE, "--area", "0.22", "--dist", "1")
+    assert result.code == 0, result.stderr
+    path = Path(result.stdout.strip())
+    assert path == Path("calibrations/camera-1280x720.yaml")
+    calibration = load_calibration(tmp_path / path)
+    assert calibration.image_size == (1280, 720)
+    assert calibration.fx_px == pytest.approx(900, rel=0.01)  # the renderer's camera
+    assert calibration.source["pipeline"] == "entry-points"
+    assert calibration.source["area_m2"] == 0.22 and calibration.source["distance_m"] == 1.0
+    assert "focal length" in result.stderr
+
+
+def test_shipped_sample_calibration_is_what_calibrate_writes(cli, tmp_path) -> None:
+    out = tmp_path / "c.yaml"
+    assert cli("calibrate", REFERENCE, "--area", "0.22", "--dist", "1", "--camera", "sample",
+               "--out", out).code == 0
+    shipped = load_calibration(SAMPLES.parent / "calibrations" / "sample-1280x720.yaml")
+    assert load_calibration(out).fx_px == pytest.approx(shipped.fx_px, rel=1e-9)
+
+
+def _two_windows(tmp_path: Path) -> Path:
+    image = np.full((720, 1280, 3), 185, np.uint8)
+    cv2.rectangle(image, (200, 200), (400, 450), (40, 40, 40), -1)
+    cv2.rectangle(image, (800, 200), (1000, 450), (40, 40, 40), -1)
+    path = tmp_path / "two.png"
+    cv2.imwrite(str(path), image)
+    return path
+
+
+def test_ambiguous_pictures_are_refused_and_roi_resolves_them(cli, tmp_path) -> None:
+    two = _two_windows(tmp_path)
+    refused = cli("calibrate", two, "--area", "0.1", "--dist", "1", "--out", tmp_path / "a.yaml")
+    assert refused.code == 2 and "objects of similar size" in refused.stderr
+    assert "--roi" in refused.stderr and not (tmp_path / "a.yaml").exists()
+    chosen = cli("calibrate", two, "--area", "0.1", "--dist", "1", "--roi", "700,100,400,400",
+                 "--out", tmp_path / "b.yaml")
+    assert chosen.code == 0, chosen.stderr
+    assert load_calibration(tmp_path / "b.yaml").source["bbox"][0] >= 790
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "message"),
+    [
+        ([SAMPLES / "facades" / "plain-bare-3m.jpg", "--area", "0.22", "--dist", "1"], 2,
+         "found no object"),
+        ([REFERENCE, "--area", "0", "--dist", "1"], 2, "--area must be a positive number"),
+        ([REFERENCE, "--area", "0.22", "--dist", "-1"], 2, "--dist must be a positive number"),
+        ([REFERENCE, "--area", "0.22"], 2, "give --area and --dist"),
+        (["missing.jpg", "--area", "0.22", "--dist", "1"], 3, "no such image"),
+        ([REFERENCE, "--area", "0.22", "--dist", "1", "--roi", "1,2,3"], 2, "--roi must be"),
+        ([REFERENCE, "--chessboard", "9x6"], 2, "needs --square-m"),
+        ([REFERENCE, "--chessboard", "nine", "--square-m", "0.025"], 2, "--chessboard must be"),
+        ([REFERENCE, "--chessboard", "9x6", "--square-m", "0.025"], 2,
+         "no 9x6 chessboard found"),
+    ],
+)
+def test_bad_calibrate_inputs(cli, tmp_path, args, code, message) -> None:
+    result = cli("calibrate", *args, "--out", tmp_path / "c.yaml")
+    assert result.code == code, result.stderr
+    assert message in result.stderr and result.stderr.count("\n") == 1
+    assert result.stdout == ""
+
+
+def _chessboard_views(folder: Path, matrix: np.ndarray, square_m: float) -> list[Path]:
+    """Pictures of a 9x6-corner board in several poses, rendered with `matrix`."""
+    px = 40  # board texture pixels per square
+    board = np.full((8 * px, 11 * px), 255, np.uint8)
+    for row in range(7):
+        for col in range(10):
+            if (row + col) % 2 == 0:
+                board[(row + 1) * px:(row + 2) * px, (col + 1) * px:(col + 2) * px] = 0
+    texture_to_board = np.array([[square_m / px, 0, -square_m],
+                                 [0, square_m / px, -square_m], [0, 0, 1]])
+    paths = []
+    poses = [((0.0, 0.0, 0.0), (-0.1, -0.07, 0.6)), ((0.3, 0.0, 0.1), (-0.12, -0.06, 0.7)),
+             ((0.0, 0.35, -0.1), (-0.08, -0.08, 0.65)), ((-0.3, 0.2, 0.0), (-0.1, -0.05, 0.8)),
+             ((0.2, -0.3, 0.2), (-0.15, -0.1, 0.75)), ((-0.25, -0.25, -0.15), (-0.1, -0.1, 0.7))]
+    for index, (rvec, tvec) in enumerate(poses):
+        rotation, _ = cv2.Rodrigues(np.array(rvec))
+        plane_to_image = matrix @ np.column_stack([rotation[:, 0], rotation[:, 1], tvec])
+        view = cv2.warpPerspective(board, plane_to_image @ texture_to_board, (1280, 720),
+                                   flags=cv2.INTER_AREA, borderValue=255)
+        path = folder / f"board{index}.png"
+        cv2.imwrite(str(path), view)
+        paths.append(path)
+    return paths
+
+
+def test_chessboards_give_the_camera_matrix(cli, tmp_path) -> None:
+    matrix = np.array([[800.0, 0, 640.0], [0, 800.0, 360.0], [0, 0, 1]])
+    views = _chessboard_views(tmp_path, matrix, 0.025)
+    out = tmp_path / "board.yaml"
+    result = cli("calibrate", *views, "--chessboard", "9x6", "--square-m", "0.025",
+                 "--out", out)
+    assert result.code == 0, result.stderr
+    assert "reprojection error RMS" in result.stderr
+    calibration = load_calibration(out)
+    assert calibration.fx_px == pytest.approx(800, rel=0.01)
+    assert calibration.fy_px == pytest.approx(800, rel=0.01)
+    assert calibration.cx_px == pytest.approx(640, abs=8)
+    assert calibration.source["reprojection_rms_px"] < 0.5
+    assert len(calibration.dist_coeffs or ()) == 5
+
+
+def test_undistort_uses_a_chessboard_calibration(cli, tmp_path) -> None:
+    matrix = np.array([[800.0, 0, 640.0], [0, 800.0, 360.0], [0, 0, 1]])
+    views = _chessboard_views(tmp_path, matrix, 0.025)
+    board = tmp_path / "board.yaml"
+    assert cli("calibrate", *views, "--chessboard", "9x6", "--square-m", "0.025",
+               "--out", board).code == 0
+    pipeline = tmp_path / "p.yaml"
+    pipeline.write_text(
+        "version: 1\nstages:\n  - undistort: {calibration: board.yaml}\n  - gray\n"
+        "  - intensity_mask: {dark: {percentile: 50, factor: 0.5}}\n"
+        "  - contours: {min_area_px: 100}\n  - emit: {label: square}\n"
+    )
+    result = cli("detect", views[0], "-p", pipeline, "-q")
+    assert result.code == 0, result.stderr
+    assert len(result.records[0]["detections"]) > 10  # the board's black squares survive
+    no_distortion = tmp_path / "plain.yaml"
+    no_distortion.write_text((tmp_path / "board.yaml").read_text().split("dist_coeffs")[0]
+                             + "camera: x\n")
+    refused = cli("detect", views[0], "-p", pipeline, "-c", no_distortion)
+    assert refused.code == 2 and "distortion coefficients" in refused.stderr
