@@ -39,3 +39,13 @@ def test_red_obstacle_samples_stay_small() -> None:
     files = [CLIP, CLIP_TRUTH, IMAGES_TRUTH, *(SAMPLES / "images").iterdir()]
     assert sum(p.stat().st_size for p in files) < 5 * 1024 * 1024
     assert CLIP.stat().st_size < 1024 * 1024
+
+
+def test_rendering_the_facades_gives_the_shipped_files(tmp_path: Path) -> None:
+    render = load_sample_script("render_facades")
+    rows = render.render_facades(tmp_path / "facades")
+    assert rows == read_jsonl(SAMPLES / "facades" / "truth.jsonl")
+    for row in rows:
+        assert _sha(tmp_path / row["file"]) == _sha(SAMPLES / row["file"]), row["file"]
+    facades = list((SAMPLES / "facades").iterdir())
+    assert sum(p.stat().st_size for p in facades) < 3 * 1024 * 1024
