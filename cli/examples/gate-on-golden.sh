@@ -20,7 +20,8 @@ aerovis detect "$flight" --pipeline "$pipeline" --quiet --out "$actual"
 if ! diff -q "$golden" "$actual" >/dev/null; then
     changed=$(diff "$golden" "$actual" | grep -c '^>' || true)
     echo "gate: $changed of $(wc -l <"$golden") frame records differ from $golden" >&2
-    diff "$golden" "$actual" | head -n 6 >&2
+    # head closes the pipe early; with pipefail that SIGPIPE would be the script's status
+    diff "$golden" "$actual" | head -n 6 >&2 || true
     exit 1
 fi
 echo "gate: $(wc -l <"$actual") frame records match $golden"
