@@ -98,7 +98,10 @@ def evaluate(pipeline: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
         for d_index, o_index in pairs:
             detection, obj = detections[d_index], row["objects"][o_index]
             score.labelled_right += detection.label == obj["label"]
-            area_m2 = detection.area_px * (row["distance_m"] / f_px) ** 2
+            # The pipeline's own metric_area where it has one, else the pinhole formula.
+            area_m2 = detection.extra.get("area_m2")
+            if area_m2 is None:
+                area_m2 = detection.area_px * (row["distance_m"] / f_px) ** 2
             score.area_errors[pose].append(abs(area_m2 - obj["area_m2"]) / obj["area_m2"])
             linear_ppm = ppm_at_reference * REFERENCE_DISTANCE_M / row["distance_m"]
             linear_m2 = detection.area_px / linear_ppm

@@ -20,8 +20,10 @@ stages:
         - {label: window, vertices: [4, 5], min_rectangularity: 0.85}
       default: hole
   # With --calibration (and --distance or --distance-log): area_m2, width_m, height_m, and
-  # whether a 0.30 x 0.15 m drone passes with 5 cm to spare on every side.
+  # whether a 0.30 x 0.15 m drone passes with 5 cm to spare on every side. The wall's yaw is
+  # estimated from the windows' horizontal edges, so a turned wall is measured on its plane.
   - metric_area:
       optional: true
+      estimate_yaw_from: window
       drone: {width_m: 0.30, height_m: 0.15, margin_m: 0.05}
   - emit: {label: entry}

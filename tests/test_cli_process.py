@@ -51,7 +51,12 @@ def test_ctrl_c_leaves_only_complete_lines_and_exits_130(tmp_path: Path) -> None
     first = process.stdout.readline()
     time.sleep(0.2)
     process.send_signal(signal.SIGINT)
-    rest, stderr = process.communicate(timeout=60)
+    # Read through the same buffered file as readline() above (communicate() would read the
+    # raw pipe and skip what that buffer already holds); stderr is a few lines at most.
+    assert process.stderr is not None
+    rest = process.stdout.read()
+    stderr = process.stderr.read()
+    process.wait(timeout=60)
     assert process.returncode == 130, stderr
     lines = [first, *rest.splitlines(keepends=True)]
     assert all(line.endswith("\n") for line in lines)

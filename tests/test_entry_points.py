@@ -44,6 +44,7 @@ def test_entry_points_pipeline_meets_its_accuracy_goals() -> None:
     assert score["classification_pct"] >= 95, score
     assert score["false_detections"] == 0, score
     assert score["area_error_facing_pct"] <= 3.0, score
+    assert score["area_error_turned_pct"] <= 6.0, score
 
 
 def test_paper_pipeline_fails_where_the_issue_says() -> None:

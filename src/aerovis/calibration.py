@@ -47,6 +47,13 @@ class Calibration:
         return cls(image_size=image_size, fx_px=focal, fy_px=focal, camera=camera,
                    source=details)
 
+    def principal_point(self) -> tuple[float, float]:
+        """(cx, cy) in pixels; the image centre when the calibration does not know it."""
+        width, height = self.image_size
+        cx = (width - 1) / 2 if self.cx_px is None else self.cx_px
+        cy = (height - 1) / 2 if self.cy_px is None else self.cy_px
+        return cx, cy
+
     def px_per_m(self, distance_m: float) -> float:
         """Pixels per metre on a wall facing the camera at `distance_m` (geometric mean)."""
         return math.sqrt(self.fx_px * self.fy_px) / distance_m

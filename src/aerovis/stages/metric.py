@@ -6,8 +6,12 @@ calibration (fx and fy where both are known). Seed 001 scaled a pixels-per-metre
 linearly with distance (PPM' = PPM * DC / D'C), which is wrong: pixel area falls with the
 square of the distance. A frame without a distance gets null metric fields.
 
+Outlines are measured on the wall plane (aerovis.wall): facing the wall that is exactly the
+pinhole formula; on a turned wall (`wall_yaw_deg`, or estimated from the frame's windows with
+`estimate_yaw_from`) it accounts for the depth changing across the picture.
+
 `passable` asks whether the drone's cross-section plus margin fits inside the opening: the
-opening's mask eroded by that rectangle (in pixels at this distance) is not empty.
+opening, drawn on the wall at 1 cm per pixel, eroded by that rectangle is not empty.
 """
 
 from __future__ import annotations
@@ -18,9 +22,10 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from aerovis.frame import Blob
+from aerovis.calibration import Calibration
 from aerovis.stages.base import FrameContext, Params, Stage, StageSetup, register
 from aerovis.stages.scale import WallScale, stage_calibration
+from aerovis.wall import estimate_yaw_tan, polygon_area, to_wall
 
 NO_DISTANCE = "no distance for the frame: metric fields are null"
 
@@ -39,25 +44,37 @@ class MetricAreaParams(Params):
     optional: bool = Field(
         False, description="without any calibration, add nothing instead of refusing to run"
     )
+    wall_yaw_deg: float = Field(
+        0.0, ge=-60, le=60, description="yaw of the wall against the camera, degrees"
+    )
+    estimate_yaw_from: str | None = Field(
+        None, description="estimate the yaw per frame from regions with this label (4 vertices)"
+    )
 
 
-def oriented_size_px(points: np.ndarray) -> tuple[float, float]:
+#: Resolution of the wall drawing used for `passable`.
+_PASS_GRID_PER_M = 100.0
+
+
+def oriented_size(points: np.ndarray) -> tuple[float, float]:
     """(width, height) of the minimum-area rectangle, width being the side nearer horizontal."""
-    corners = cv2.boxPoints(cv2.minAreaRect(points))
+    corners = cv2.boxPoints(cv2.minAreaRect(points.astype(np.float32)))
     first, second = corners[1] - corners[0], corners[2] - corners[1]
     len_first, len_second = float(np.hypot(*first)), float(np.hypot(*second))
     first_is_horizontal = abs(first[0]) >= abs(first[1])
     return (len_first, len_second) if first_is_horizontal else (len_second, len_first)
 
 
-def fits_through(blob: Blob, footprint_px: tuple[float, float]) -> bool:
-    """Whether a rectangle of `footprint_px` (w, h) fits inside the region's outline."""
-    fw, fh = (max(1, math.ceil(v)) for v in footprint_px)
-    x, y, w, h = blob.bbox
-    if fw > w or fh > h:
+def fits_through(outline_m: np.ndarray, footprint_m: tuple[float, float]) -> bool:
+    """Whether a rectangle of `footprint_m` (w, h) fits inside an outline given in metres."""
+    grid = outline_m * _PASS_GRID_PER_M
+    low = grid.min(axis=0)
+    width, height = (math.ceil(v) + 3 for v in grid.max(axis=0) - low)
+    fw, fh = (max(1, math.ceil(v * _PASS_GRID_PER_M)) for v in footprint_m)
+    if fw > width or fh > height:
         return False
-    mask = np.zeros((h + 2, w + 2), np.uint8)
-    cv2.drawContours(mask, [blob.points - np.array([x - 1, y - 1])], -1, 255, cv2.FILLED)
+    mask = np.zeros((height, width), np.uint8)
+    cv2.fillPoly(mask, [np.round(grid - low + 1).astype(np.int32)], 255)
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (fw, fh))
     return bool(cv2.erode(mask, kernel, borderValue=0).any())
 
@@ -77,24 +94,37 @@ class MetricArea(Stage):
             stage_calibration(params.calibration, setup, self.name)
         )
 
+    def _yaw_tan(self, ctx: FrameContext, calibration: Calibration) -> float:
+        p: MetricAreaParams = self.params
+        if p.estimate_yaw_from is not None:
+            shapes = [(b.points, b.approx) for b in ctx.contours
+                      if b.label == p.estimate_yaw_from and b.approx is not None
+                      and len(b.approx) == 4]
+            estimate = estimate_yaw_tan(shapes, calibration)
+            if estimate is not None:
+                return estimate
+        return math.tan(math.radians(p.wall_yaw_deg))
+
     def process(self, ctx: FrameContext) -> None:
         if self._scale is None:
             return
         drone: Drone | None = self.params.drone
-        px_per_m = self._scale.px_per_m(ctx)
-        if px_per_m is None and ctx.contours:
+        calibration = self._scale.calibration_for(ctx)
+        distance = ctx.distance_m
+        if distance is None and ctx.contours:
             ctx.warnings.append(NO_DISTANCE)
+        yaw_tan = self._yaw_tan(ctx, calibration) if distance is not None else 0.0
         for blob in ctx.contours:
-            if px_per_m is None:
+            if distance is None:
                 blob.extra.update(area_m2=None, width_m=None, height_m=None)
                 if drone is not None:
                     blob.extra["passable"] = None
                 continue
-            width_px, height_px = oriented_size_px(blob.points)
-            blob.extra["area_m2"] = blob.area_px / px_per_m**2
-            blob.extra["width_m"] = width_px / px_per_m
-            blob.extra["height_m"] = height_px / px_per_m
+            outline = to_wall(blob.points, calibration, distance, yaw_tan)
+            blob.extra["area_m2"] = polygon_area(outline)
+            blob.extra["width_m"], blob.extra["height_m"] = oriented_size(outline)
+            blob.extra["wall_yaw_deg"] = math.degrees(math.atan(yaw_tan))
             if drone is not None:
-                footprint = ((drone.width_m + 2 * drone.margin_m) * px_per_m,
-                             (drone.height_m + 2 * drone.margin_m) * px_per_m)
-                blob.extra["passable"] = fits_through(blob, footprint)
+                footprint = (drone.width_m + 2 * drone.margin_m,
+                             drone.height_m + 2 * drone.margin_m)
+                blob.extra["passable"] = fits_through(outline, footprint)

@@ -24,9 +24,7 @@ class UndistortParams(Params):
 
 def camera_matrix(calibration: Calibration) -> np.ndarray:
     """The 3x3 intrinsic matrix; the principal point defaults to the image centre."""
-    width, height = calibration.image_size
-    cx = (width - 1) / 2 if calibration.cx_px is None else calibration.cx_px
-    cy = (height - 1) / 2 if calibration.cy_px is None else calibration.cy_px
+    cx, cy = calibration.principal_point()
     return np.array([[calibration.fx_px, 0, cx], [0, calibration.fy_px, cy], [0, 0, 1]])
 
 

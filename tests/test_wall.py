@@ -1,0 +1,51 @@
+"""Wall-plane geometry: yaw from windows' horizontal sides, and areas measured on the plane,
+checked on the exact projected outlines of the rendered facades."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from aerovis.calibration import Calibration
+from aerovis.wall import densify, estimate_yaw_tan, polygon_area, to_wall
+
+from conftest import SAMPLES, read_jsonl
+
+CAMERA = Calibration(image_size=(1280, 720), fx_px=900.0, fy_px=900.0)
+FACADES = read_jsonl(SAMPLES / "facades" / "truth.jsonl")
+
+
+def _outline(obj: dict) -> np.ndarray:
+    return np.array(obj["polygon"], np.float32)
+
+
+@pytest.mark.parametrize("row", [r for r in FACADES if r["objects"]], ids=lambda r: r["file"])
+def test_yaw_and_area_from_exact_outlines(row: dict) -> None:
+    windows = [_outline(o) for o in row["objects"] if o["label"] == "window"]
+    estimate = estimate_yaw_tan([(w, w) for w in windows], CAMERA)
+    yaw_tan = math.tan(math.radians(row["yaw_deg"]))
+    if estimate is not None:
+        assert math.degrees(math.atan(estimate)) == pytest.approx(row["yaw_deg"], abs=0.5)
+    for obj in row["objects"]:
+        on_wall = to_wall(_outline(obj), CAMERA, row["distance_m"], yaw_tan)
+        assert polygon_area(on_wall) == pytest.approx(obj["area_m2"], rel=0.005), obj
+
+
+def test_facing_wall_is_the_pinhole_formula() -> None:
+    square = np.array([[600, 300], [700, 300], [700, 400], [600, 400]], np.float32)
+    area = polygon_area(to_wall(square, CAMERA, 2.0, 0.0))
+    assert area == pytest.approx(100 * 100 * (2.0 / 900.0) ** 2)
+
+
+def test_densify_steps_every_pixel() -> None:
+    dense = densify(np.array([[0, 0], [10, 0], [10, 5]], np.int32))
+    assert len(dense) == 10 + 5 + 10
+    assert np.allclose(dense[:3], [[0, 0], [1, 0], [2, 0]])
+
+
+def test_too_few_sides_give_no_estimate() -> None:
+    assert estimate_yaw_tan([], CAMERA) is None
+    tall = np.array([[100, 100], [104, 100], [104, 400], [100, 400]], np.float32)
+    assert estimate_yaw_tan([(tall, tall)], CAMERA) is None
