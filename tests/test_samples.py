@@ -5,11 +5,7 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-import pytest
-
 from conftest import CLIP, CLIP_TRUTH, IMAGES_TRUTH, SAMPLES, load_sample_script, read_jsonl
-
-pytest.importorskip("av", reason="the samples renderer needs PyAV (pip install '.[samples]')")
 
 
 def _sha(path: Path) -> str:

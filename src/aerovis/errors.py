@@ -60,3 +60,9 @@ class CalibrationError(AerovisError):
     """A calibration file is missing, malformed or does not fit the frames (exit 2)."""
 
     exit_code = ExitCode.USAGE
+
+
+class StreamError(AerovisError):
+    """A live stream never started, or was lost and did not come back (exit 4)."""
+
+    exit_code = ExitCode.STREAM

@@ -20,6 +20,8 @@ class Frame:
     index: int
     t: float | None
     image: np.ndarray
+    #: Live streams only: frames decoded but skipped since the previous processed frame.
+    dropped: int | None = None
 
 
 @dataclass(slots=True)
@@ -76,9 +78,12 @@ def _plain(value: Any) -> Any:
 
 def frame_record(frame: Frame, detections: list[Detection]) -> dict[str, Any]:
     """The JSON-lines record of one processed frame (DESIGN.md, schema frame-record.v1)."""
-    return {
+    record: dict[str, Any] = {
         "source": frame.source,
         "frame": frame.index,
         "t": None if frame.t is None else round(frame.t, 3),
-        "detections": [d.to_record() for d in detections],
     }
+    if frame.dropped is not None:
+        record["dropped"] = frame.dropped
+    record["detections"] = [d.to_record() for d in detections]
+    return record

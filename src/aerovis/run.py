@@ -7,7 +7,7 @@ truncated video) ends with a warning and the next source goes on, and the run re
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -70,7 +70,14 @@ def run_detect(
             stats.interrupted = True
             break
         progress.start_source(source.name, source.expected_frames())
-        reader: Prefetcher[Any] = Prefetcher(source, depth=prefetch_depth)
+        live = getattr(source, "live", False)
+        if live:
+            # A live source has its own reader thread and hand-over policy; reading ahead
+            # here too would only add stale frames.
+            source.should_stop = stop_requested  # type: ignore[attr-defined]
+        reader: Prefetcher[Any] | Iterator[Any] = (
+            iter(source) if live else Prefetcher(source, depth=prefetch_depth)
+        )
         try:
             for frame in reader:
                 detections = runner.process(frame)
@@ -88,7 +95,9 @@ def run_detect(
             stats.read_failures.append(error.one_line())
             warn(error.one_line())
         finally:
-            reader.close()
+            reader.close()  # type: ignore[union-attr]
+        if stop_requested():
+            stats.interrupted = True
         if stats.interrupted:
             break
     stats.seconds = time.perf_counter() - started

@@ -20,8 +20,10 @@ from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import DEFAULT_PIPELINE, resolve_pipeline
 from aerovis.run import RunStats, run_detect
 from aerovis.sinks.jsonl import JsonlSink
+from aerovis.sinks.udp import UdpSink
 from aerovis.sources.base import FrameSelection
-from aerovis.sources.resolve import resolve_inputs
+from aerovis.sources.resolve import StreamOptions, resolve_inputs
+from aerovis.sources.udp import POLICIES
 
 
 class _StopFlag:
@@ -56,8 +58,10 @@ def detect(
         DEFAULT_PIPELINE, "--pipeline", "-p",
         help="A shipped pipeline name (see `aerovis pipelines`) or a YAML file.",
     ),
-    out: Path | None = typer.Option(
-        None, "--out", "-o", help="Write JSON lines to this file instead of stdout."
+    out: list[str] = typer.Option(
+        [], "--out", "-o",
+        help="Write JSON lines to this file instead of stdout; udp://HOST:PORT sends each line "
+        "as a datagram as well. Repeatable.",
     ),
     start: int = typer.Option(0, "--start", min=0, help="Skip the first N frames of each input."),
     max_frames: int | None = typer.Option(
@@ -78,6 +82,19 @@ def detect(
         None, "--distance-tolerance", min=0,
         help="How far (s or frames) a log entry may be from a frame [default: 0.5 s, 15 frames].",
     ),
+    stream_format: str = typer.Option(
+        "auto", "--format", help="Live udp:// input: auto, h264 (raw, Tello-style) or mpegts."
+    ),
+    live: str | None = typer.Option(
+        None, "--live",
+        help="Live udp:// input: `latest` (newest frame, skipped ones counted) or `every`.",
+    ),
+    timeout: float = typer.Option(
+        10.0, "--timeout", min=0.1, help="Live input: seconds to wait for video before it is lost."
+    ),
+    reconnect: int = typer.Option(
+        0, "--reconnect", min=0, help="Live input: times to listen again after a loss (backoff)."
+    ),
     profile: bool = typer.Option(False, "--profile", help="Print time per stage on stderr."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress, warnings or summary."),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Also print the pipeline used."),
@@ -96,27 +113,39 @@ def detect(
         messages.info(f"pipeline {spec.name} ({spec.path}): "
                       + " -> ".join(s.name for s in spec.stages))
     selection = FrameSelection(start=start, stride=stride, max_frames=max_frames)
-    sources = resolve_inputs(inputs, selection, messages.warn)
-    sink = JsonlSink.to_file(out) if out else JsonlSink(sys.stdout)
+    if live is not None and live not in POLICIES:
+        raise UsageError(f"unknown --live policy {live!r}", "use latest or every")
+    stream = StreamOptions(stream_format=stream_format, policy=live or "latest",  # type: ignore[arg-type]
+                           timeout_s=timeout, reconnect=reconnect)
+    sources = resolve_inputs(inputs, selection, messages.warn, stream, status=messages.info)
+    sinks = _open_sinks(out, messages)
     runner = PipelineRunner(spec, profile=profile, distance_of=distance_of)
     stop = _StopFlag()
     bar = FrameProgress(messages.console) if messages.wants_progress() else None
     try:
         with _sigint_to(stop), bar or nullcontext():
-            stats = run_detect(runner, sources, [sink], progress=bar, warn=messages.warn,
+            stats = run_detect(runner, sources, sinks, progress=bar, warn=messages.warn,
                                stop_requested=stop)
     except BrokenPipeError:
         # The reader went away (`| head`): what it wanted was written; end quietly.
         silence_stdout()
         raise typer.Exit(ExitCode.OK) from None
     finally:
-        sink.close()
+        for sink in sinks:
+            sink.close()
     if profile:
         print(profile_table(runner.timings, stats.frames, stats.seconds), file=sys.stderr)
     for warning, frames in runner.warnings.items():
         messages.warn(f"{frames} frame(s): {warning}")
     _summarise(stats, messages)
     raise typer.Exit(_exit_code(stats))
+
+
+def _open_sinks(outs: list[str], messages: Messages) -> list[JsonlSink | UdpSink]:
+    """File sinks replace stdout; udp:// sinks send datagrams beside whichever is used."""
+    datagrams = [UdpSink(o, messages.warn) for o in outs if o.startswith("udp://")]
+    files = [JsonlSink.to_file(Path(o)) for o in outs if not o.startswith("udp://")]
+    return [*(files or [JsonlSink(sys.stdout)]), *datagrams]
 
 
 def _distance_source(

@@ -4,31 +4,49 @@ from __future__ import annotations
 
 import glob
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 from aerovis.errors import InputError, UsageError
 from aerovis.sources.base import FrameSelection, Source
 from aerovis.sources.images import ImageSequenceSource, is_image_path, natural_key
+from aerovis.sources.udp import Policy, StreamFormat, UdpSource
 from aerovis.sources.video import VideoSource
 
 _GLOB_CHARS = frozenset("*?[")
 
 
+@dataclass(frozen=True)
+class StreamOptions:
+    """How live `udp://` inputs are read (`--format`, `--live`, `--timeout`, `--reconnect`)."""
+
+    stream_format: StreamFormat = "auto"
+    policy: Policy = "latest"
+    timeout_s: float = 10.0
+    reconnect: int = 0
+
+
 def resolve_inputs(
-    inputs: list[str], selection: FrameSelection, warn: Callable[[str], None]
+    inputs: list[str], selection: FrameSelection, warn: Callable[[str], None],
+    stream: StreamOptions | None = None, status: Callable[[str], None] = lambda m: None,
 ) -> list[Source]:
-    """One source per video, image, folder or glob, in the order given.
+    """One source per video, image, folder, glob or `udp://` stream, in the order given.
 
     Raises InputError (exit 3) for a missing path, an empty folder or glob, or a file that
     is no video; files in a folder that are not images are skipped with a warning.
     """
+    stream = stream or StreamOptions()
     sources: list[Source] = []
     for text in inputs:
+        if text.startswith("udp://"):
+            sources.append(UdpSource(text, stream.stream_format, stream.policy,
+                                     stream.timeout_s, stream.reconnect, status))
+            continue
         if "://" in text:
             scheme = text.split("://", 1)[0]
             raise UsageError(
-                f"unsupported input {text!r}: {scheme}:// streams are not supported yet",
-                "give video files, images, folders or globs",
+                f"unsupported input {text!r}: {scheme}:// is not a source aerovis reads",
+                "give udp:// streams, video files, images, folders or globs",
             )
         path = Path(text)
         if path.is_dir():

@@ -1,0 +1,309 @@
+"""Live video over UDP: MPEG-TS or raw H.264 (a DJI Tello sends the latter to port 11111).
+
+Decoding goes through PyAV (FFmpeg) on a reader thread of its own, which keeps reading
+whatever the pipeline does, so neither FFmpeg's UDP buffer nor its decoder fills with old
+frames: that backlog is how seed 000 saw 15 s of delay. One decoder thread and FFmpeg's
+low-delay flags add no frames of latency. PyAV rather than OpenCV's FFmpeg backend because
+aerovis needs the decoder's options (OpenCV passes its options to the demuxer only), the
+decoder's errors (to count broken frames), read timeouts and the input format.
+
+Policies: `latest` hands the pipeline the newest frame and counts the ones it skipped;
+`every` hands over every frame through a bounded queue.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import queue
+import re
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from aerovis.errors import InputError, StreamError, UsageError
+from aerovis.frame import Frame
+
+Policy = Literal["latest", "every"]
+StreamFormat = Literal["auto", "h264", "mpegts"]
+POLICIES: tuple[str, ...] = ("latest", "every")
+FORMATS: tuple[str, ...] = ("auto", "h264", "mpegts")
+#: Frames the `every` policy holds before the reader waits (and FFmpeg's buffer takes over).
+EVERY_QUEUE_FRAMES = 64
+#: FFmpeg's UDP receive FIFO, in 188-byte packets: about 2.5 MB, room for bursts only.
+_FIFO_PACKETS = 13000
+
+_URL = re.compile(r"udp://(?P<host>@|\[[0-9A-Fa-f:.]+\]|[^:/?#@\[\]]*):(?P<port>\d{1,5})/?")
+
+
+@dataclass(frozen=True)
+class UdpAddress:
+    """Where to listen: a local address (empty: all interfaces) and a port."""
+
+    host: str
+    port: int
+
+    def ffmpeg_url(self) -> str:
+        host = self.host or "0.0.0.0"
+        if ":" in host:
+            host = f"[{host}]"
+        return (f"udp://{host}:{self.port}?overrun_nonfatal=1&fifo_size={_FIFO_PACKETS}"
+                "&buffer_size=4194304")
+
+
+def parse_udp_url(text: str) -> UdpAddress:
+    """`udp://HOST:PORT`, `udp://@:PORT` or `udp://:PORT`; a bad URL is a usage error."""
+    match = _URL.fullmatch(text)
+    if not match:
+        raise UsageError(f"malformed stream URL {text!r}",
+                         "write udp://@:PORT (all interfaces) or udp://ADDRESS:PORT")
+    port = int(match["port"])
+    if not 1 <= port <= 65535:
+        raise UsageError(f"port {port} in {text!r} is outside 1..65535")
+    host = match["host"].strip("[]")
+    host = "" if host in ("@", "") else host
+    if host:
+        try:
+            ipaddress.ip_address(host)
+        except ValueError:
+            raise UsageError(f"listen address {host!r} in {text!r} is not an IP address",
+                             "use udp://@:PORT to listen on every interface") from None
+    return UdpAddress(host=host, port=port)
+
+
+def check_port_free(address: UdpAddress) -> None:
+    """Refuse a port another program holds, with a clear line, before FFmpeg tries it."""
+    family = socket.AF_INET6 if ":" in address.host else socket.AF_INET
+    probe = socket.socket(family, socket.SOCK_DGRAM)
+    try:
+        probe.bind((address.host or "0.0.0.0", address.port))
+    except OSError as exc:
+        raise InputError(f"cannot listen on UDP port {address.port}: {exc.strerror}",
+                         "stop the program using it or pick another port") from None
+    finally:
+        probe.close()
+
+
+@dataclass
+class _Slot:
+    """What the reader hands to the consumer under the `latest` policy."""
+
+    frame: Frame | None = None
+    dropped: int = 0
+    failure: BaseException | None = None
+
+
+class UdpSource:
+    """Frames of a live UDP stream; iteration ends only by error, interruption or `stop`."""
+
+    live = True
+
+    def __init__(
+        self, url: str, stream_format: StreamFormat = "auto", policy: Policy = "latest",
+        timeout_s: float = 10.0, reconnect: int = 0,
+        status: Callable[[str], None] = lambda message: None,
+    ) -> None:
+        if policy not in POLICIES:
+            raise UsageError(f"unknown --live policy {policy!r}", "use latest or every")
+        if stream_format not in FORMATS:
+            raise UsageError(f"unknown --format {stream_format!r}", "use auto, h264 or mpegts")
+        self.name = url
+        self.address = parse_udp_url(url)
+        self.stream_format = stream_format
+        self.policy = policy
+        self.timeout_s = timeout_s
+        self.reconnect = reconnect
+        self.status = status
+        self.broken_frames = 0
+        self.should_stop: Callable[[], bool] = lambda: False
+        check_port_free(self.address)
+
+    def expected_frames(self) -> int | None:
+        return None
+
+    def __iter__(self) -> Iterator[Frame]:
+        reader = _Reader(self)
+        reader.start()
+        try:
+            yield from reader.frames()
+        finally:
+            reader.stop()
+
+
+class _Reader:
+    """The decoding thread and the hand-over to the consumer."""
+
+    def __init__(self, source: UdpSource) -> None:
+        self.source = source
+        self._stop = threading.Event()
+        self._changed = threading.Condition()
+        self._slot = _Slot()
+        self._queue: queue.Queue[Frame | BaseException] = queue.Queue(EVERY_QUEUE_FRAMES)
+        self._thread = threading.Thread(target=self._run, name="aerovis-udp", daemon=True)
+        self._index = 0
+        self._started = time.monotonic()
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        with self._changed:
+            self._changed.notify_all()
+        self._thread.join(timeout=self.source.timeout_s + 2)
+
+    # consumer side ----------------------------------------------------------------------
+    def frames(self) -> Iterator[Frame]:
+        while not self.source.should_stop():
+            item = self._next()
+            if item is None:
+                continue
+            if isinstance(item, BaseException):
+                raise item
+            yield item
+
+    def _next(self) -> Frame | BaseException | None:
+        if self.source.policy == "every":
+            try:
+                return self._queue.get(timeout=0.2)
+            except queue.Empty:
+                return None
+        with self._changed:
+            if self._slot.frame is None and self._slot.failure is None:
+                self._changed.wait(timeout=0.2)
+            if self._slot.failure is not None:
+                return self._slot.failure
+            frame, self._slot.frame = self._slot.frame, None
+            if frame is not None:
+                frame.dropped, self._slot.dropped = self._slot.dropped, 0
+            return frame
+
+    # reader side ------------------------------------------------------------------------
+    def _publish(self, frame: Frame) -> None:
+        if self.source.policy == "every":
+            frame.dropped = 0
+            _put_unless_stopped(self._queue, frame, self._stop)
+            return
+        with self._changed:
+            if self._slot.frame is not None:
+                self._slot.dropped += 1
+            self._slot.frame = frame
+            self._changed.notify_all()
+
+    def _fail(self, error: BaseException) -> None:
+        if self.source.policy == "every":
+            _put_unless_stopped(self._queue, error, self._stop)
+            return
+        with self._changed:
+            self._slot.failure = error
+            self._changed.notify_all()
+
+    def _run(self) -> None:
+        source = self.source
+        attempts_left = source.reconnect
+        ever_received = False
+        while not self._stop.is_set():
+            source.status(f"waiting for {source.name}" if not ever_received
+                          else f"reconnecting to {source.name}")
+            try:
+                received = self._receive_once()
+            except BaseException as error:  # handed to the consumer, raised there
+                self._fail(error)
+                return
+            ever_received = ever_received or received
+            if self._stop.is_set():
+                return
+            if attempts_left <= 0:
+                what = "was lost" if ever_received else "never started"
+                self._fail(StreamError(
+                    f"{source.name}: the stream {what} (no video for {source.timeout_s:g} s)",
+                    "check the sender and the port; --reconnect N retries, --timeout S waits "
+                    "longer",
+                ))
+                return
+            attempts_left -= 1
+            backoff = min(5.0, 0.5 * 2 ** (source.reconnect - attempts_left - 1))
+            source.status(f"lost {source.name}; retrying in {backoff:g} s "
+                          f"({attempts_left} retries left)")
+            self._stop.wait(backoff)
+
+    def _receive_once(self) -> bool:
+        """Open the stream and decode until it goes quiet; whether any frame arrived."""
+        import av  # imported here: only live streams need PyAV
+
+        source = self.source
+        timeout = source.timeout_s
+        deadline = time.monotonic() + timeout
+        container = None
+        while container is None:
+            try:
+                container = av.open(
+                    source.address.ffmpeg_url(),
+                    format=None if source.stream_format == "auto" else source.stream_format,
+                    options={"fflags": "nobuffer", "flags": "low_delay",
+                             "probesize": "1000000", "analyzeduration": "500000"},
+                    timeout=(timeout, timeout),
+                )
+            except av.error.ExitError:
+                return False  # nothing arrived within the timeout
+            except av.error.InvalidDataError:
+                # What arrived so far is no video FFmpeg can read (garbage, or a stream
+                # joined mid-way); keep listening until the deadline.
+                if time.monotonic() >= deadline or self._stop.is_set():
+                    raise StreamError(
+                        f"{source.name}: what arrives is not a video stream FFmpeg can decode",
+                        "check the sender's format (--format h264 or mpegts)",
+                    ) from None
+            except OSError as error:
+                raise InputError(f"cannot listen on {source.name}: {error.strerror}") from None
+        received = False
+        try:
+            stream = container.streams.video[0]
+            stream.thread_type = "SLICE"
+            stream.thread_count = 1
+            stream.codec_context.flags |= int(av.codec.context.Flags.low_delay)
+            size: tuple[int, int] | None = None
+            for packet in container.demux(stream):
+                if self._stop.is_set():
+                    break
+                try:
+                    decoded = packet.decode()
+                except av.error.InvalidDataError:
+                    source.broken_frames += 1
+                    continue
+                for picture in decoded:
+                    image: np.ndarray = picture.to_ndarray(format="bgr24")
+                    this_size = (picture.width, picture.height)
+                    if size is None:
+                        source.status(f"receiving {this_size[0]}x{this_size[1]} video")
+                    elif this_size != size:
+                        source.status(f"resolution changed to {this_size[0]}x{this_size[1]}")
+                    size = this_size
+                    received = True
+                    seconds = picture.time
+                    if seconds is None:
+                        seconds = time.monotonic() - self._started
+                    self._publish(Frame(source=source.name, index=self._index, t=seconds,
+                                        image=image))
+                    self._index += 1
+        except av.error.ExitError:
+            pass  # read timeout: the stream went quiet
+        except av.error.FFmpegError:
+            source.broken_frames += 1
+        finally:
+            container.close()
+        return received
+
+
+def _put_unless_stopped(target: queue.Queue, item: object, stop: threading.Event) -> None:
+    """Put `item` unless `stop` is set first."""
+    while not stop.is_set():
+        try:
+            target.put(item, timeout=0.2)
+            return
+        except queue.Full:
+            continue
