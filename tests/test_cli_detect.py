@@ -150,7 +150,7 @@ def test_a_corrupt_image_in_a_folder_is_reported_and_the_rest_processed(
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["udp://0.0.0.0:11111"], "udp:// streams are not supported"),
+        (["rtsp://192.0.2.1/stream"], "rtsp:// is not a source aerovis reads"),
         (["--stride", "0", "CLIP"], "Invalid value for '--stride'"),
         (["--max-frames", "many", "CLIP"], "Invalid value for '--max-frames'"),
         (["--pipeline", "no-such-pipeline", "CLIP"], "no shipped pipeline named"),
