@@ -14,8 +14,11 @@ import time
 from pathlib import Path
 
 import cv2
+import jsonschema
 import numpy as np
 import pytest
+
+from aerovis.schemas import load_schema
 
 from conftest import CLIP, load_sample_script
 from udp_tools import Receiver, Relay, free_udp_port
@@ -88,6 +91,9 @@ def test_stream_detections_match_the_file(stream_format: str, file_records) -> N
     assert len(records) >= 90, stderr  # probing skips the first half second or so
     assert all(r["dropped"] == 0 for r in records)
     assert [r["frame"] for r in records] == list(range(len(records)))
+    validator = jsonschema.Draft202012Validator(load_schema())
+    for record in records:
+        validator.validate(record)
     assert _agreement(records, file_records) >= 0.95
 
 

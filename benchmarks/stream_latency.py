@@ -1,0 +1,203 @@
+"""Glass-to-glass latency of `aerovis detect udp://...` on loopback, against a bare receiver.
+
+    python benchmarks/stream_latency.py [--seconds 10] [--soak 60]
+
+A sender process (samples/udp_send.py) streams the sample clip at 1280x720 and 30 frames/s,
+drawing each frame's number into its corner and logging when it sent it. In this process,
+a bare PyAV receiver (same FFmpeg options, decode only) and then aerovis (UdpSource, the
+red-obstacle pipeline, the JSON line written) read the mark of each frame and note when it
+was decoded or written. Latency is written time minus sent time; "added" is aerovis's median
+minus the bare receiver's. The soak run streams for `--soak` seconds into a deliberately slow
+pipeline with the `latest` policy and prints latency and resident memory per interval.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from aerovis.errors import StreamError
+from aerovis.frame import frame_record
+from aerovis.pipeline.loader import load_pipeline_file
+from aerovis.pipeline.runtime import PipelineRunner
+from aerovis.pipeline.shipped import resolve_pipeline
+from aerovis.sinks.jsonl import encode_record
+from aerovis.sources.udp import UdpAddress, UdpSource
+
+REPO = Path(__file__).resolve().parents[1]
+FPS = 30
+
+
+def _load_sender():
+    spec = importlib.util.spec_from_file_location("udp_send", REPO / "samples" / "udp_send.py")
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["udp_send"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+SENDER = _load_sender()
+SENDER_SCRIPT = """
+import json, sys
+sys.path.insert(0, {samples!r})
+import udp_send
+frames = udp_send.read_frames(udp_send.Path({clip!r}))
+sent = udp_send.send(frames, {url!r}, {fmt!r}, fps={fps}, count={count}, mark=True)
+json.dump(sent, open({log!r}, "w"))
+"""
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def start_sender(port: int, stream_format: str, count: int, log: Path) -> subprocess.Popen:
+    code = SENDER_SCRIPT.format(samples=str(REPO / "samples"),
+                                clip=str(REPO / "samples" / "red-obstacle.mp4"),
+                                url=f"udp://127.0.0.1:{port}", fmt=stream_format, fps=FPS,
+                                count=count, log=str(log))
+    return subprocess.Popen([sys.executable, "-c", code])
+
+
+def bare_receiver(port: int, stream_format: str, seconds: float) -> list[tuple[int, float]]:
+    """Decode only, with the options UdpSource uses; (frame number, time decoded)."""
+    import av
+
+    url = UdpAddress("127.0.0.1", port).ffmpeg_url()
+    seen: list[tuple[int, float]] = []
+    container = av.open(url, format=stream_format,
+                        options={"fflags": "nobuffer", "flags": "low_delay",
+                                 "probesize": "1000000", "analyzeduration": "500000"},
+                        timeout=(10, 2))
+    stream = container.streams.video[0]
+    stream.thread_type, stream.thread_count = "SLICE", 1
+    stream.codec_context.flags |= int(av.codec.context.Flags.low_delay)
+    deadline = time.time() + seconds
+    try:
+        for packet in container.demux(stream):
+            for picture in packet.decode():
+                seen.append((SENDER.read_mark(picture.to_ndarray(format="bgr24")), time.time()))
+            if time.time() > deadline:
+                break
+    except av.error.ExitError:
+        pass
+    container.close()
+    return seen
+
+
+def aerovis_receiver(
+    port: int, stream_format: str, seconds: float, pipeline: str, policy: str,
+    sample: Callable[[], None] = lambda: None,
+) -> list[tuple[int, float]]:
+    """The detect loop on a live source: (frame number, time its JSON line was written)."""
+    runner = PipelineRunner(load_pipeline_file(resolve_pipeline(pipeline)))
+    source = UdpSource(f"udp://127.0.0.1:{port}", stream_format, policy, timeout_s=2)  # type: ignore[arg-type]
+    deadline = time.time() + seconds
+    source.should_stop = lambda: time.time() > deadline
+    written: list[tuple[int, float]] = []
+    with open(os.devnull, "w") as sink:
+        try:
+            for frame in source:
+                number = SENDER.read_mark(frame.image)
+                sink.write(encode_record(frame_record(frame, runner.process(frame))))
+                sink.flush()
+                written.append((number, time.time()))
+                sample()
+        except StreamError:  # the stream goes quiet once the sender stops
+            if not written:
+                raise
+    return written
+
+
+def latencies_ms(received: list[tuple[int, float]], log: Path) -> list[float]:
+    sent = {number: at for number, at in json.loads(log.read_text())}
+    return sorted(1000 * (at - sent[number]) for number, at in received if number in sent)
+
+
+def describe(values: list[float]) -> str:
+    p95 = values[min(len(values) - 1, int(0.95 * len(values)))]
+    return f"median {statistics.median(values):6.1f} ms, p95 {p95:6.1f} ms, n={len(values)}"
+
+
+def measure(stream_format: str, seconds: float) -> None:
+    count = int(seconds * FPS)
+    results = {}
+    for name, receive in (("bare PyAV receiver", bare_receiver), ("aerovis", None)):
+        port = free_port()
+        with tempfile.TemporaryDirectory() as tmp:
+            log = Path(tmp) / "sent.json"
+            sender = start_sender(port, stream_format, count, log)
+            if receive is not None:
+                got = receive(port, stream_format, seconds + 3)
+            else:
+                got = aerovis_receiver(port, stream_format, seconds + 3, "red-obstacle",
+                                       "latest")
+            sender.wait(timeout=seconds + 30)
+            results[name] = latencies_ms(got, log)
+    bare, ours = results["bare PyAV receiver"], results["aerovis"]
+    print(f"{stream_format}: bare    {describe(bare)}")
+    print(f"{stream_format}: aerovis {describe(ours)}; added median "
+          f"{statistics.median(ours) - statistics.median(bare):+.1f} ms")
+
+
+def resident_mib() -> float:
+    with open("/proc/self/status") as status:
+        line = next(line for line in status if line.startswith("VmRSS:"))
+    return int(line.split()[1]) / 1024
+
+
+def soak(seconds: float) -> None:
+    port = free_port()
+    rss: list[tuple[float, float]] = []
+    started = time.time()
+
+    def sample() -> None:
+        if not rss or time.time() - rss[-1][0] >= 5:
+            rss.append((time.time(), resident_mib()))
+
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "sent.json"
+        sender = start_sender(port, "mpegts", int(seconds * FPS), log)
+        got = aerovis_receiver(port, "mpegts", seconds + 3, str(REPO / "benchmarks" /
+                                                                 "slow.yaml"), "latest", sample)
+        sender.wait(timeout=seconds + 30)
+        sent = {number: at for number, at in json.loads(log.read_text())}
+    print(f"soak: {seconds:g} s into a slow pipeline ({len(got)} of {len(sent)} frames "
+          "processed, the rest dropped by the latest policy)")
+    window = 10.0
+    for begin in range(0, int(seconds), int(window)):
+        part = sorted(1000 * (at - sent[n]) for n, at in got
+                      if n in sent and begin <= sent[n] - started < begin + window)
+        memory = [m for at, m in rss if begin <= at - started < begin + window]
+        if part:
+            print(f"  {begin:3d}-{begin + window:3.0f} s: {describe(part)}, "
+                  f"RSS {max(memory) if memory else float('nan'):.0f} MiB")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=10)
+    parser.add_argument("--soak", type=float, default=60)
+    args = parser.parse_args()
+    print(f"loopback, 1280x720 at {FPS} frames/s, {os.cpu_count()} cores")
+    for stream_format in ("mpegts", "h264"):
+        measure(stream_format, args.seconds)
+    if args.soak > 0:
+        soak(args.soak)
+
+
+if __name__ == "__main__":
+    main()
