@@ -76,8 +76,11 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def frame_record(frame: Frame, detections: list[Detection]) -> dict[str, Any]:
-    """The JSON-lines record of one processed frame (DESIGN.md, schema frame-record.v1)."""
+def frame_record(
+    frame: Frame, detections: list[Detection], fields: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """The JSON-lines record of one processed frame (DESIGN.md, schema frame-record.v1);
+    `fields` are frame-level values stages added, such as `proceed`."""
     record: dict[str, Any] = {
         "source": frame.source,
         "frame": frame.index,
@@ -85,5 +88,7 @@ def frame_record(frame: Frame, detections: list[Detection]) -> dict[str, Any]:
     }
     if frame.dropped is not None:
         record["dropped"] = frame.dropped
+    for key, value in (fields or {}).items():
+        record[key] = _plain(value)
     record["detections"] = [d.to_record() for d in detections]
     return record

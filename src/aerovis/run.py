@@ -80,8 +80,9 @@ def run_detect(
         )
         try:
             for frame in reader:
-                detections = runner.process(frame)
-                record = frame_record(frame, detections)
+                result = runner.process_frame(frame)
+                detections = result.detections
+                record = frame_record(frame, detections, result.fields)
                 for sink in sinks:
                     sink.write(record)
                 stats.frames += 1

@@ -54,6 +54,7 @@ app.command("calibrate")(calibrate.calibrate)
 app.command("validate")(info.validate)
 app.command("stages")(info.stages)
 app.command("pipelines")(info.pipelines)
+app.command("models")(info.models)
 
 
 def main(argv: list[str] | None = None) -> None:

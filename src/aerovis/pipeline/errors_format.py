@@ -61,6 +61,8 @@ def _describe(error: ErrorDetails, valid_keys: list[str]) -> tuple[KeyPath, str]
         most_least = "at least" if kind == "too_short" else "at most"
         count = ctx.get("min_length" if kind == "too_short" else "max_length")
         return loc, f"must have {most_least} {count} items (got {got!r})"
+    if kind == "string_pattern_mismatch":
+        return loc, f"must match {ctx['pattern']} (got {got!r})"
     if kind == "value_error":
         return loc, str(ctx.get("error", error["msg"]))
     # Union members report one error each; the first message is the informative one.

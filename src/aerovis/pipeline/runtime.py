@@ -6,10 +6,19 @@ import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 from aerovis.frame import Detection, Frame
 from aerovis.pipeline.loader import PipelineSpec
 from aerovis.stages.base import FrameContext
+
+
+@dataclass(frozen=True, slots=True)
+class FrameResult:
+    """What the pipeline made of one frame."""
+
+    detections: list[Detection]
+    fields: dict[str, Any]
 
 
 @dataclass
@@ -40,6 +49,10 @@ class PipelineRunner:
 
     def process(self, frame: Frame) -> list[Detection]:
         """The detections of one frame."""
+        return self.process_frame(frame).detections
+
+    def process_frame(self, frame: Frame) -> FrameResult:
+        """The detections of one frame and the frame-level fields its stages set."""
         distance = self.distance_of(frame) if self.distance_of is not None else None
         ctx = FrameContext(frame=frame, image=frame.image, distance_m=distance)
         if not self.profile:
@@ -52,4 +65,4 @@ class PipelineRunner:
                 timing.seconds += time.perf_counter() - started
                 timing.calls += 1
         self.warnings.update(set(ctx.warnings))
-        return ctx.detections
+        return FrameResult(ctx.detections, ctx.fields)

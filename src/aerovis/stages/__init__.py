@@ -5,6 +5,7 @@ from aerovis.stages import (
     classify,
     color,
     contours,
+    detect,
     edges,
     emit,
     filters,
@@ -17,6 +18,6 @@ from aerovis.stages import (
 from aerovis.stages.base import REGISTRY, FrameContext, Stage
 
 __all__ = [
-    "REGISTRY", "FrameContext", "Stage", "circle", "classify", "color", "contours", "edges",
-    "emit", "filters", "intensity", "metric", "morphology", "polygon", "undistort",
+    "REGISTRY", "FrameContext", "Stage", "circle", "classify", "color", "contours", "detect",
+    "edges", "emit", "filters", "intensity", "metric", "morphology", "polygon", "undistort",
 ]

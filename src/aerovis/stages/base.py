@@ -50,6 +50,8 @@ class FrameContext:
     edges: np.ndarray | None = None
     #: Camera-to-wall distance for this frame (`--distance`, `--distance-log`), if known.
     distance_m: float | None = None
+    #: Frame-level output fields a stage adds to the record (e.g. `proceed`).
+    fields: dict[str, Any] = field(default_factory=dict)
     #: Problems that did not stop the frame (e.g. no distance for metric fields); the runner
     #: counts them over the run.
     warnings: list[str] = field(default_factory=list)

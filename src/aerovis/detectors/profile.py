@@ -1,0 +1,91 @@
+"""Model profiles: which files a detector needs, how to feed it and how to read its output.
+
+A profile is a YAML file shipped in `aerovis/detectors/profiles/` (listed by `aerovis models`)
+or given by path. File paths in a profile are either `package:DIST/FILE` (a file that an
+installed Python package carries, such as the default person model) or paths, relative to
+the pipeline file that uses them.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from aerovis.errors import PipelineError
+
+PROFILES_DIR = Path(__file__).resolve().parent / "profiles"
+
+
+class ModelProfile(BaseModel):
+    """How to load and run one detector."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str
+    description: str = ""
+    format: Literal["caffe", "darknet", "onnx", "tensorflow"]
+    model: str = Field(description="weights file (.caffemodel, .weights, .onnx, .pb)")
+    config: str | None = Field(
+        None, description=".prototxt, .cfg or .pbtxt; null for ONNX, or a TensorFlow SSD "
+        "whose text graph aerovis builds"
+    )
+    input_size: tuple[int, int] = Field(description="network input, [width, height] px")
+    scale: float = 1.0
+    mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    swap_rb: bool = False
+    decoder: Literal["ssd", "yolo", "yolov5", "yolov8"]
+    classes: list[str] = Field(min_length=1, description="class names by class id")
+    source: str = Field("", description="where the files come from, for error messages")
+
+
+def shipped_profiles() -> dict[str, Path]:
+    """Names of the shipped profiles and their files."""
+    return {p.stem: p for p in sorted(PROFILES_DIR.glob("*.yaml"))}
+
+
+def load_profile(name_or_path: str, base_dir: Path) -> ModelProfile:
+    """A shipped profile by name, or a profile file (relative to `base_dir`)."""
+    shipped = shipped_profiles()
+    path = shipped.get(name_or_path)
+    if path is None:
+        path = Path(name_or_path) if Path(name_or_path).is_absolute() else base_dir / name_or_path
+    if not path.is_file():
+        raise PipelineError(
+            f"no model profile {name_or_path!r}",
+            f"shipped: {', '.join(shipped)} (see `aerovis models`), or a path to a profile YAML",
+        )
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        return ModelProfile.model_validate(data)
+    except yaml.YAMLError as exc:
+        raise PipelineError(f"model profile {path}: invalid YAML: {exc}") from None
+    except ValidationError as exc:
+        error = exc.errors(include_url=False)[0]
+        where = ".".join(str(p) for p in error["loc"])
+        what = "is required" if error["type"] == "missing" else error["msg"]
+        raise PipelineError(f"model profile {path}: {where}: {what}",
+                            "see `aerovis models` for complete profiles") from None
+
+
+def resolve_file(reference: str, base_dir: Path, profile: ModelProfile, what: str) -> Path:
+    """The path of a profile's file, or PipelineError naming it and how to get it."""
+    if reference.startswith("package:"):
+        package, _, inner = reference.removeprefix("package:").partition("/")
+        try:
+            path = Path(str(resources.files(package) / inner))
+        except ModuleNotFoundError:
+            path = None
+        if path is None or not path.is_file():
+            raise PipelineError(f"the {profile.name} {what} ({inner}) is not installed",
+                                profile.source or f"install the package {package}")
+        return path
+    path = Path(reference).expanduser()
+    path = path if path.is_absolute() else base_dir / path
+    if not path.is_file():
+        raise PipelineError(f"{profile.name} {what} not found: {path}",
+                            profile.source or "check the path in the stage or profile")
+    return path

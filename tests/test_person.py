@@ -1,0 +1,219 @@
+"""Person detection: real Darknet models and photos, HOG, tiling, the decoders on models the
+tests build, and the bad inputs of `dnn_detect`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from aerovis.detectors.decoders import decode_ssd, decode_yolo, decode_yolov5, decode_yolov8
+from aerovis.errors import PipelineError
+from aerovis.frame import Frame
+from aerovis.pipeline.loader import load_pipeline_text
+from aerovis.pipeline.runtime import PipelineRunner
+from aerovis.stages.detect import tile_rects
+
+from conftest import REPO
+
+SHARED = REPO.parent / "shared"
+MODELS = SHARED / "models" / "yolo-fastest-1.1"
+PHOTOS = SHARED / "photos"
+needs_models = pytest.mark.skipif(not MODELS.is_dir(), reason=f"{MODELS} is absent")
+needs_photos = pytest.mark.skipif(not PHOTOS.is_dir(), reason=f"{PHOTOS} is absent")
+#: Where the woman stands in person.jpg (x0, y0, x1, y1), from the model-independent truth
+#: of the photo: she spans roughly these pixels.
+PERSON_BOX = (183, 100, 275, 383)
+
+
+def _runner(stage_yaml: str, base_dir: Path = REPO) -> PipelineRunner:
+    text = f"version: 1\nstages:\n  - {stage_yaml}\n"
+    return PipelineRunner(load_pipeline_text(text, "test.yaml", base_dir))
+
+
+def _yolo(profile: str = "yolo-fastest-coco", confidence: float = 0.5,
+          tiles: str = "1x1") -> PipelineRunner:
+    stem = "yolo-fastest-1.1" + ("_body" if profile.endswith("body") else "")
+    return _runner(f"dnn_detect: {{profile: {profile}, model: {MODELS / (stem + '.weights')}, "
+                   f"config: {MODELS / (stem + '.cfg')}, classes: [person], "
+                   f"confidence: {confidence}, tiles: {tiles}}}")
+
+
+def _people(runner: PipelineRunner, image: np.ndarray) -> list[dict]:
+    result = runner.process_frame(Frame("photo", 0, None, image))
+    return [d.to_record() | {"proceed": result.fields.get("proceed")} for d in result.detections]
+
+
+def _iou(a: tuple[float, ...], b: tuple[float, ...]) -> float:
+    x0, y0 = max(a[0], b[0]), max(a[1], b[1])
+    x1, y1 = min(a[2], b[2]), min(a[3], b[3])
+    inter = max(0.0, x1 - x0) * max(0.0, y1 - y0)
+    return inter / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
+
+
+def _box(record: dict) -> tuple[float, float, float, float]:
+    x, y, w, h = record["bbox"]
+    return x, y, x + w, y + h
+
+
+def _skimage(name: str) -> np.ndarray:
+    data = pytest.importorskip("skimage.data", reason="scikit-image provides the test photos")
+    image = getattr(data, name)()
+    return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR if image.ndim == 2 else cv2.COLOR_RGB2BGR)
+
+
+@needs_models
+@needs_photos
+@pytest.mark.parametrize("profile", ["yolo-fastest-coco", "yolo-fastest-body"])
+def test_yolo_fastest_finds_the_person_where_she_is(profile: str) -> None:
+    runner = _yolo(profile)
+    (person,) = _people(runner, cv2.imread(str(PHOTOS / "person.jpg")))
+    assert person["label"] == "person" and person["confidence"] > 0.7
+    assert _iou(_box(person), PERSON_BOX) > 0.6
+    assert person["proceed"] is True
+    for empty in ("dog.jpg", "horses.jpg"):
+        assert _people(runner, cv2.imread(str(PHOTOS / empty))) == [], empty
+
+
+@needs_models
+@pytest.mark.parametrize(("name", "people"), [("astronaut", 1), ("camera", 1), ("coffee", 0),
+                                              ("chelsea", 0)])
+def test_yolo_fastest_on_scikit_image_photos(name: str, people: int) -> None:
+    found = _people(_yolo(), _skimage(name))
+    assert len(found) == people, found
+
+
+@needs_photos
+def test_hog_finds_the_standing_person() -> None:
+    runner = _runner("hog_detect: {confidence: 0.5}")
+    (person,) = _people(runner, cv2.imread(str(PHOTOS / "person.jpg")))
+    assert _iou(_box(person), PERSON_BOX) > 0.4
+    assert _people(runner, cv2.imread(str(PHOTOS / "horses.jpg"))) == []
+
+
+def test_tiles_cover_the_frame_with_overlap() -> None:
+    rects = tile_rects(1920, 1080, 3, 3, 0.2)
+    assert len(rects) == 9
+    assert rects[0][:2] == (0, 0) and rects[-1][0] + rects[-1][2] == 1920
+    assert rects[-1][1] + rects[-1][3] == 1080
+    assert rects[1][0] < rects[0][0] + rects[0][2]  # neighbours overlap
+
+
+@needs_models
+@needs_photos
+def test_tiling_finds_small_people_a_single_pass_misses() -> None:
+    """An aerial-like frame: ten small copies of the person (120 px tall) on a 1920x1080 field:
+    shrunk to the 320 px input in one pass they are 20 px tall, too small for the model."""
+    photo = cv2.imread(str(PHOTOS / "person.jpg"))
+    x0, y0, x1, y1 = 150, 80, 310, 400
+    small = cv2.resize(photo[y0:y1, x0:x1], (60, 120), interpolation=cv2.INTER_AREA)
+    rng = np.random.default_rng(5)
+    frame = np.clip(rng.normal(110, 12, (1080, 1920, 3)), 0, 255).astype(np.uint8)
+    for i in range(10):
+        x, y = 100 + (i % 5) * 360, 200 + (i // 5) * 450
+        frame[y:y + 120, x:x + 60] = small
+    whole = _people(_yolo("yolo-fastest-body", confidence=0.3), frame)
+    tiled = _people(_yolo("yolo-fastest-body", confidence=0.3, tiles="3x3"), frame)
+    assert len(tiled) >= 8
+    assert len(tiled) >= 3 * max(1, len(whole))
+
+
+def test_decoders_read_their_layouts() -> None:
+    ssd = np.array([[[[0, 15, 0.9, 0.1, 0.2, 0.3, 0.6], [0, 15, 0.1, 0, 0, 1, 1]]]], np.float32)
+    (found,) = decode_ssd([ssd], (200, 100), (300, 300), 0.2)
+    assert found.class_id == 15 and found.box == pytest.approx((20, 20, 40, 40))
+    head = np.array([[0.5, 0.5, 0.2, 0.4, 0.9, 0.1, 0.8]], np.float32)
+    (found,) = decode_yolo([head], (200, 100), (320, 320), 0.5)
+    assert found.class_id == 1 and found.box == pytest.approx((80, 30, 40, 40))
+    v5 = np.array([[[160, 160, 32, 64, 0.5, 0.1, 0.9]]], np.float32)
+    (found,) = decode_yolov5([v5], (640, 640), (320, 320), 0.4)
+    assert found.confidence == pytest.approx(0.45) and found.box == pytest.approx(
+        (288, 256, 64, 128))
+    v8 = np.array([[[160], [160], [32], [64], [0.2], [0.7]]], np.float32)
+    (found,) = decode_yolov8([v8], (320, 320), (320, 320), 0.5)
+    assert found.class_id == 1 and found.box == pytest.approx((144, 128, 32, 64))
+
+
+def _onnx_constant_model(path: Path, output: np.ndarray) -> None:
+    """An ONNX network that ignores its image and outputs `output`: a real file for OpenCV's
+    ONNX importer, built with the `onnx` package (GlobalAveragePool -> MatMul by zeros -> Add
+    the constant -> Reshape)."""
+    onnx = pytest.importorskip("onnx", reason="the onnx package builds the test model")
+    from onnx import TensorProto, helper, numpy_helper
+
+    flat = output.astype(np.float32).reshape(1, -1)
+    nodes = [
+        helper.make_node("GlobalAveragePool", ["image"], ["pooled"]),
+        helper.make_node("Flatten", ["pooled"], ["flat"]),
+        helper.make_node("MatMul", ["flat", "zeros"], ["nothing"]),
+        helper.make_node("Add", ["nothing", "values"], ["sum"]),
+        helper.make_node("Reshape", ["sum", "shape"], ["output"]),
+    ]
+    graph = helper.make_graph(
+        nodes, "constant",
+        [helper.make_tensor_value_info("image", TensorProto.FLOAT, [1, 3, 64, 64])],
+        [helper.make_tensor_value_info("output", TensorProto.FLOAT, list(output.shape))],
+        initializer=[
+            numpy_helper.from_array(np.zeros((3, flat.shape[1]), np.float32), "zeros"),
+            numpy_helper.from_array(flat, "values"),
+            numpy_helper.from_array(np.array(output.shape, np.int64), "shape"),
+        ],
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
+    model.ir_version = 8
+    onnx.save(model, str(path))
+
+
+def _onnx_profile(folder: Path, decoder: str) -> Path:
+    profile = folder / f"{decoder}.yaml"
+    profile.write_text(f"name: test-{decoder}\nformat: onnx\nmodel: {decoder}.onnx\n"
+                       f"input_size: [64, 64]\nscale: 0.0039\ndecoder: {decoder}\n"
+                       "classes: [person, dog]\n")
+    return profile
+
+
+@pytest.mark.parametrize("decoder", ["yolov5", "yolov8"])
+def test_onnx_models_decode_through_the_stage(tmp_path: Path, decoder: str) -> None:
+    rows = np.array([[32, 32, 16, 32, 0.9, 0.95, 0.05]], np.float32)  # one person at the centre
+    output = rows[None] if decoder == "yolov5" else np.delete(rows, 4, axis=1).T[None]
+    _onnx_constant_model(tmp_path / f"{decoder}.onnx", output)
+    profile = _onnx_profile(tmp_path, decoder)
+    runner = _runner(f"dnn_detect: {{profile: {profile.name}, confidence: 0.5}}", tmp_path)
+    (person,) = _people(runner, np.zeros((128, 128, 3), np.uint8))
+    assert person["label"] == "person" and person["bbox"] == [48, 32, 32, 64]
+
+
+def test_a_model_no_decoder_understands_is_refused(tmp_path: Path) -> None:
+    _onnx_constant_model(tmp_path / "yolov8.onnx", np.zeros((1, 7), np.float32))
+    profile = _onnx_profile(tmp_path, "yolov8")
+    with pytest.raises(PipelineError, match="decoder does not understand"):
+        _runner(f"dnn_detect: {{profile: {profile.name}}}", tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("stage", "message"),
+    [
+        ("dnn_detect: {profile: yolo-fastest-coco, model: missing.weights, config: x.cfg}",
+         "model file not found"),
+        ("dnn_detect: {profile: no-such-profile}", "no model profile 'no-such-profile'"),
+        ("dnn_detect: {profile: yolo-fastest-coco, model: MODELS/yolo-fastest-1.1.weights, "
+         "config: MODELS/yolo-fastest-1.1.cfg, classes: [persn]}", "class 'persn' is not one"),
+        ("dnn_detect: {profile: yolo-fastest-coco, model: MODELS/yolo-fastest-1.1.weights, "
+         "config: MODELS/yolo-fastest-1.1_body.cfg}", "the cfg and the weights do not match"),
+        ("dnn_detect: {profile: BROKEN}", "model profile"),
+        ("dnn_detect: {profile: yolo-fastest-coco, tiles: 3by3}", "must match"),
+    ],
+    ids=["missing model", "unknown profile", "unknown class", "cfg and weights differ",
+         "profile missing a field", "bad tiles"],
+)
+def test_bad_detector_inputs_name_the_problem(tmp_path: Path, stage: str, message: str) -> None:
+    if "MODELS" in stage and not MODELS.is_dir():
+        pytest.skip(f"{MODELS} is absent")
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("name: broken\nformat: onnx\nmodel: x.onnx\ndecoder: ssd\n")
+    stage = stage.replace("MODELS", str(MODELS)).replace("BROKEN", str(broken))
+    with pytest.raises(PipelineError, match=message) as info:
+        _runner(stage, tmp_path)
+    assert "\n" not in info.value.one_line()
