@@ -19,7 +19,7 @@ from aerovis.detectors.profile import (
     shipped_profiles,
 )
 from aerovis.errors import PipelineError
-from aerovis.pipeline.loader import load_pipeline_file
+from aerovis.pipeline.loader import load_pipeline_file, summarise_pipeline_file
 from aerovis.pipeline.shipped import resolve_pipeline, shipped_pipelines
 from aerovis.stages import REGISTRY
 from aerovis.stages.base import SLOTS
@@ -99,9 +99,9 @@ def pipelines(
     """List the shipped pipelines (usable by name with `--pipeline`)."""
     rows = []
     for name, path in shipped_pipelines().items():
-        spec = load_pipeline_file(path)
-        rows.append({"name": name, "path": str(path), "description": spec.description,
-                     "stages": [s.name for s in spec.stages]})
+        summary = summarise_pipeline_file(path)
+        rows.append({"name": name, "path": str(path), "description": summary.description,
+                     "stages": summary.stage_names})
     if as_json:
         print(json.dumps(rows, indent=2))
         return

@@ -40,6 +40,11 @@ def load_net(profile: ModelProfile, base_dir: Path, model: str | None = None,
                     config_path = ssd_text_graph(model_path)
                 except ValueError as exc:
                     raise PipelineError(str(exc)) from None
+                except OSError as exc:
+                    raise PipelineError(
+                        f"cannot cache the text graph of {model_path}: {exc.strerror}",
+                        "set XDG_CACHE_HOME to a writable folder",
+                    ) from None
             net = cv2.dnn.readNetFromTensorflow(str(model_path), str(config_path))
     except cv2.error as exc:
         reason = str(exc).strip().splitlines()[-1]

@@ -54,6 +54,27 @@ class _Reporter:
         return PipelineError(f"{self.where(path)}: {message}", hint)
 
 
+@dataclass(frozen=True)
+class PipelineSummary:
+    """A pipeline file's name, description and stage names, read without building stages
+    (which may load networks)."""
+
+    name: str
+    description: str
+    stage_names: list[str]
+
+
+def summarise_pipeline_file(path: Path) -> PipelineSummary:
+    """Name, description and stage names of a pipeline file, validated only as YAML."""
+    doc = parse_located(path.read_text(encoding="utf-8"), str(path))
+    top = doc.value if isinstance(doc.value, dict) else {}
+    stages = top.get("stages") if isinstance(top.get("stages"), list) else []
+    names = [item if isinstance(item, str) else next(iter(item), "?")
+             for item in stages if isinstance(item, str | dict)]
+    return PipelineSummary(str(top.get("name", path.stem)), str(top.get("description", "")),
+                           [str(n) for n in names])
+
+
 def load_pipeline_file(path: Path, calibration: Calibration | None = None) -> PipelineSpec:
     """Read and validate a pipeline file; `calibration` is the command line's, if any."""
     try:
