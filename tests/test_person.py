@@ -174,10 +174,15 @@ def _onnx_profile(folder: Path, decoder: str) -> Path:
     return profile
 
 
-@pytest.mark.parametrize("decoder", ["yolov5", "yolov8"])
+@pytest.mark.parametrize("decoder", ["yolov5", "yolov8", "ssd"])
 def test_onnx_models_decode_through_the_stage(tmp_path: Path, decoder: str) -> None:
     rows = np.array([[32, 32, 16, 32, 0.9, 0.95, 0.05]], np.float32)  # one person at the centre
-    output = rows[None] if decoder == "yolov5" else np.delete(rows, 4, axis=1).T[None]
+    if decoder == "ssd":
+        output = np.array([[[[0, 0, 0.95, 0.375, 0.25, 0.625, 0.75]]]], np.float32)
+    elif decoder == "yolov5":
+        output = rows[None]
+    else:
+        output = np.delete(rows, 4, axis=1).T[None]
     _onnx_constant_model(tmp_path / f"{decoder}.onnx", output)
     profile = _onnx_profile(tmp_path, decoder)
     runner = _runner(f"dnn_detect: {{profile: {profile.name}, confidence: 0.5}}", tmp_path)
@@ -203,17 +208,24 @@ def test_a_model_no_decoder_understands_is_refused(tmp_path: Path) -> None:
         ("dnn_detect: {profile: yolo-fastest-coco, model: MODELS/yolo-fastest-1.1.weights, "
          "config: MODELS/yolo-fastest-1.1_body.cfg}", "the cfg and the weights do not match"),
         ("dnn_detect: {profile: BROKEN}", "model profile"),
+        ("dnn_detect: {profile: UNINSTALLED}", "is not installed; pip install my-model"),
         ("dnn_detect: {profile: yolo-fastest-coco, tiles: 3by3}", "must match"),
     ],
     ids=["missing model", "unknown profile", "unknown class", "cfg and weights differ",
-         "profile missing a field", "bad tiles"],
+         "profile missing a field", "package not installed", "bad tiles"],
 )
 def test_bad_detector_inputs_name_the_problem(tmp_path: Path, stage: str, message: str) -> None:
     if "MODELS" in stage and not MODELS.is_dir():
         pytest.skip(f"{MODELS} is absent")
     broken = tmp_path / "broken.yaml"
     broken.write_text("name: broken\nformat: onnx\nmodel: x.onnx\ndecoder: ssd\n")
-    stage = stage.replace("MODELS", str(MODELS)).replace("BROKEN", str(broken))
+    uninstalled = tmp_path / "uninstalled.yaml"
+    uninstalled.write_text("name: uninstalled\nformat: tensorflow\n"
+                           "model: package:no_such_model_package/model.pb\n"
+                           "input_size: [300, 300]\ndecoder: ssd\nclasses: [background, person]\n"
+                           "source: pip install my-model\n")
+    stage = (stage.replace("MODELS", str(MODELS)).replace("BROKEN", str(broken))
+             .replace("UNINSTALLED", str(uninstalled)))
     with pytest.raises(PipelineError, match=message) as info:
         _runner(stage, tmp_path)
     assert "\n" not in info.value.one_line()
