@@ -119,6 +119,7 @@ def test_packet_loss_does_not_stop_the_stream() -> None:
     assert relay.dropped > 0
     assert code == 4 and "Traceback" not in stderr
     assert len(records) >= 60
+    assert "broken frame(s) (lost or damaged packets)" in stderr
 
 
 def test_no_sender_exits_4_after_the_timeout() -> None:

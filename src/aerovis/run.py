@@ -66,9 +66,6 @@ def run_detect(
     stats = RunStats()
     started = time.perf_counter()
     for source in sources:
-        if stop_requested():
-            stats.interrupted = True
-            break
         progress.start_source(source.name, source.expected_frames())
         live = getattr(source, "live", False)
         if live:
@@ -90,16 +87,17 @@ def run_detect(
                 stats.frames_with_detections += bool(detections)
                 progress.advance()
                 if stop_requested():
-                    stats.interrupted = True
                     break
         except InputError as error:
             stats.read_failures.append(error.one_line())
             warn(error.one_line())
         finally:
             reader.close()  # type: ignore[union-attr]
-        if stop_requested():
+            broken = getattr(source, "broken_frames", 0)
+            if broken:
+                warn(f"{source.name}: skipped {broken} broken frame(s) (lost or damaged packets)")
+        if stop_requested():  # Ctrl-C: stop after the frame in hand, lines complete
             stats.interrupted = True
-        if stats.interrupted:
             break
     stats.seconds = time.perf_counter() - started
     return stats

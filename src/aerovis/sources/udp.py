@@ -175,12 +175,11 @@ class _Reader:
         with self._changed:
             if self._slot.frame is None and self._slot.failure is None:
                 self._changed.wait(timeout=0.2)
-            if self._slot.failure is not None:
-                return self._slot.failure
             frame, self._slot.frame = self._slot.frame, None
-            if frame is not None:
+            if frame is not None:  # the last frame before a failure still goes out
                 frame.dropped, self._slot.dropped = self._slot.dropped, 0
-            return frame
+                return frame
+            return self._slot.failure
 
     # reader side ------------------------------------------------------------------------
     def _publish(self, frame: Frame) -> None:
@@ -276,6 +275,11 @@ class _Reader:
                     source.broken_frames += 1
                     continue
                 for picture in decoded:
+                    if packet.is_corrupt or picture.is_corrupt:
+                        # Lost datagrams: the demuxer saw a gap, or the decoder concealed
+                        # missing slices. Such a frame would show half an obstacle.
+                        source.broken_frames += 1
+                        continue
                     image: np.ndarray = picture.to_ndarray(format="bgr24")
                     this_size = (picture.width, picture.height)
                     if size is None:
