@@ -236,3 +236,19 @@ def test_a_port_in_use_is_refused() -> None:
         )
     assert result.returncode == 3
     assert f"cannot listen on UDP port {port}" in result.stderr
+
+
+def test_reconnect_brings_a_stream_back_after_a_pause() -> None:
+    port = free_udp_port()
+    process = _start_aerovis(f"udp://127.0.0.1:{port}", "--timeout", "1.5", "--reconnect", "3",
+                             "--live", "every", "--format", "mpegts")
+    first = _send_later(f"udp://127.0.0.1:{port}", delay=0.7, stream_format="mpegts", count=60)
+    first.join(timeout=30)
+    time.sleep(2.5)  # silence: aerovis loses the stream and listens again
+    second = _send_later(f"udp://127.0.0.1:{port}", delay=0.0, stream_format="mpegts", count=60)
+    stdout, stderr = process.communicate(timeout=90)
+    second.join(timeout=30)
+    assert process.returncode == 4, stderr
+    assert "retrying in" in stderr and "back: receiving 1280x720 video" in stderr
+    records = [json.loads(line) for line in stdout.splitlines()]
+    assert len(records) > 40

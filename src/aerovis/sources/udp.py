@@ -283,7 +283,8 @@ class _Reader:
                     image: np.ndarray = picture.to_ndarray(format="bgr24")
                     this_size = (picture.width, picture.height)
                     if size is None:
-                        source.status(f"receiving {this_size[0]}x{this_size[1]} video")
+                        back = "back: " if self._index else ""
+                        source.status(f"{back}receiving {this_size[0]}x{this_size[1]} video")
                     elif this_size != size:
                         source.status(f"resolution changed to {this_size[0]}x{this_size[1]}")
                     size = this_size
