@@ -31,7 +31,9 @@ def validate(
     """Check a pipeline file without opening any source; exit 2 with the reason if invalid."""
     spec = load_pipeline_file(resolve_pipeline(pipeline))
     chain = " -> ".join(stage.name for stage in spec.stages)
-    print(f"ok: {spec.path}: pipeline {spec.name!r}, {len(spec.stages)} stages: {chain}")
+    count = len(spec.stages)
+    print(f"ok: {spec.path}: pipeline {spec.name!r}, {count} stage{'s' if count != 1 else ''}: "
+          f"{chain}")
 
 
 def type_name(annotation: Any) -> str:
