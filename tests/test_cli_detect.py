@@ -131,7 +131,7 @@ def test_truncated_video_keeps_its_records_warns_and_exits_3(cli, tmp_path: Path
     assert 10 < len(cut_records) < total
     assert [r["frame"] for r in cut_records] == list(range(len(cut_records)))
     assert any(r["source"] == str(CLIP) for r in records), "the next input still runs"
-    assert "warning: " in result.stderr and "truncated" in result.stderr
+    assert "aerovis: error: " in result.stderr and "truncated" in result.stderr
     assert "Traceback" not in result.stderr
 
 
@@ -189,3 +189,33 @@ def test_a_pipeline_copied_elsewhere_runs_the_same(cli, tmp_path: Path) -> None:
 def test_records_serialise_compactly(cli) -> None:
     line = cli("detect", CLIP, "-q", "--max-frames", "1").stdout.splitlines()[0]
     assert json.loads(line)["frame"] == 0 and line.startswith('{"source": ')
+
+
+def test_quiet_still_reports_an_input_that_broke_off(cli, tmp_path: Path) -> None:
+    cut = tmp_path / "cut.mp4"
+    data = CLIP.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    result = cli("detect", cut, "-q")
+    assert result.code == 3
+    assert result.stderr.startswith("aerovis: error: ") and "truncated" in result.stderr
+
+
+def test_a_truncated_jpeg_is_refused_quietly_and_the_rest_processed(cli, tmp_path) -> None:
+    folder = tmp_path / "shots"
+    _write_images(folder, ["a.jpg", "c.jpg"])
+    whole = (folder / "a.jpg").read_bytes()
+    (folder / "b.jpg").write_bytes(whole[: len(whole) // 2])
+    (folder / "._a.jpg").write_bytes(b"resource fork")  # hidden: skipped, not an error
+    result = cli("detect", folder)
+    assert result.code == 3
+    assert [Path(r["source"]).name for r in result.records] == ["a.jpg", "c.jpg"]
+    assert "b.jpg" in result.stderr and "Premature end" not in result.stderr
+
+
+def test_a_glob_skips_files_that_are_neither_images_nor_videos(cli, tmp_path) -> None:
+    _write_images(tmp_path, ["one.png"])
+    (tmp_path / "notes.txt").write_text("flight notes")
+    result = cli("detect", str(tmp_path / "*"))
+    assert result.code == 0
+    assert [Path(r["source"]).name for r in result.records] == ["one.png"]
+    assert "notes.txt" in result.stderr and "warning: " in result.stderr

@@ -91,7 +91,8 @@ def test_passable_compares_the_drone_with_the_opening(cli, tmp_path) -> None:
 
 def test_distance_log_interpolates_and_gives_null_far_from_entries(tmp_path) -> None:
     log = tmp_path / "sonar.csv"
-    log.write_text("t,distance_m\n0.0,4.0\n1.0,2.0\n5.0,3.0\n")
+    # a byte-order mark and a surplus field on one row, as spreadsheet exports have
+    log.write_text("\ufefft,distance_m\n0.0,4.0\n1.0,2.0,extra\n5.0,3.0\n")
     distances = load_distance_log(log, tolerance=1.0)
     at = lambda t: distances(Frame("x", 0, t, np.zeros((1, 1, 3), np.uint8)))  # noqa: E731
     assert at(0.5) == pytest.approx(3.0)
@@ -137,6 +138,8 @@ def test_frames_without_a_distance_get_null_metric_fields_and_one_warning(cli, t
         (["--calibration", "MISSING"], "calibration file not found"),
         (["--calibration", "NOTCAL"], "is not an aerovis calibration"),
         (["--calibration", "NOFOCAL"], "is malformed"),
+        (["--calibration", "INFINITE"], "must be positive and finite"),
+        (["--calibration", "BADSOURCE"], "`source` must be a mapping"),
         (["--distance", "2", "--distance-log", "EMPTY"], "not both"),
     ],
 )
@@ -148,12 +151,17 @@ def test_bad_metric_inputs_exit_2_with_one_line(cli, tmp_path, args, message) ->
         "BADJSON": tmp_path / "bad.jsonl",
         "NOFOCAL": tmp_path / "nofocal.yaml",
         "NOTCAL": tmp_path / "notcal.yaml",
+        "INFINITE": tmp_path / "infinite.yaml",
+        "BADSOURCE": tmp_path / "badsource.yaml",
     }
     files["EMPTY"].write_text("t,distance_m\n")
     files["GARBLED"].write_text("t,distance_m\nsoon,far\n")
     files["BADJSON"].write_text('{"t": 0, "distance_m": 2}\n{oops\n')
     files["NOFOCAL"].write_text("kind: aerovis-calibration\nimage_size: [1280, 720]\n")
     files["NOTCAL"].write_text("just: text\n")
+    calibration = "kind: aerovis-calibration\nimage_size: [1280, 720]\n"
+    files["INFINITE"].write_text(calibration + "fx_px: .inf\nfy_px: 900\n")
+    files["BADSOURCE"].write_text(calibration + "fx_px: 900\nfy_px: 900\nsource: [1, 2]\n")
     args = [str(files.get(a, a)) for a in args]
     result = cli("detect", SAMPLES / "facades" / "plain-2m.jpg", "-p", "entry-points", *args)
     assert result.code == 2, result.stderr

@@ -70,6 +70,7 @@ BAD = {
     "invalid YAML": (HEAD.rstrip("}\n") + "\n", "x.yaml:4:1: invalid YAML:"),
     "tab indentation": ("version: 1\nstages:\n\t- emit\n", "x.yaml:3:1: invalid YAML:"),
     "duplicate key": ("version: 1\nversion: 1\nstages: [emit]\n", "x.yaml:2: duplicate key"),
+    "recursive alias": ("version: 1\nstages: &a [*a]\n", "an alias refers to itself"),
     "no version": ("stages: [emit]\n", "missing `version`"),
     "future version": ("version: 2\nstages: [emit]\n", "x.yaml:1: version: unsupported version 2"),
     "unknown top-level key": ("version: 1\nsteps: []\n", "x.yaml:2: steps: unknown key"),

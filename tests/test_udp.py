@@ -252,3 +252,14 @@ def test_reconnect_brings_a_stream_back_after_a_pause() -> None:
     assert "retrying in" in stderr and "back: receiving 1280x720 video" in stderr
     records = [json.loads(line) for line in stdout.splitlines()]
     assert len(records) > 40
+
+
+def test_max_frames_ends_a_live_run_normally() -> None:
+    port = free_udp_port()
+    code, records, stderr = _run_stream(port, "--live", "every", "--max-frames", "5",
+                                        "--start", "3", "--stride", "2",
+                                        stream_format="mpegts")
+    assert code == 0, stderr
+    assert len(records) == 5
+    frames = [r["frame"] for r in records]
+    assert frames[0] >= 3 and all(b - a == 2 for a, b in itertools.pairwise(frames))

@@ -14,6 +14,7 @@ from aerovis.errors import CalibrationError, InputError, UsageError
 from aerovis.frame import Detection, Frame
 from aerovis.pipeline.loader import PipelineSpec
 from aerovis.pipeline.runtime import PipelineRunner
+from aerovis.sources.images import read_image as read_image_file
 
 #: Two candidates whose areas are this close are equally likely to be the reference object.
 AMBIGUOUS_AREA_RATIO = 0.8
@@ -23,9 +24,10 @@ def read_image(path: Path) -> np.ndarray:
     """An image file as BGR, or InputError naming it."""
     if not path.is_file():
         raise InputError(f"no such image: {path}", "check the path")
-    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    image = read_image_file(path)
     if image is None:
-        raise InputError(f"{path}: cannot be decoded as an image", "give a PNG or JPEG picture")
+        raise InputError(f"{path}: cannot be decoded as an image (not an image, or cut short)",
+                         "give a complete PNG or JPEG picture")
     return image
 
 

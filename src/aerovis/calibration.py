@@ -116,8 +116,13 @@ def load_calibration(path: Path) -> Calibration:
             f"calibration {path} is malformed: {type(exc).__name__} {exc}",
             "it needs image_size [w, h], fx_px and fy_px",
         ) from None
-    if width <= 0 or height <= 0 or not (fx > 0 and fy > 0):
-        raise CalibrationError(f"calibration {path}: image size and focal lengths must be > 0")
+    if width <= 0 or height <= 0 or not all(math.isfinite(f) and f > 0 for f in (fx, fy)):
+        raise CalibrationError(
+            f"calibration {path}: image size and focal lengths must be positive and finite"
+        )
+    source = data.get("source") or {}
+    if not isinstance(source, dict):
+        raise CalibrationError(f"calibration {path} is malformed: `source` must be a mapping")
     return Calibration(image_size=(width, height), fx_px=fx, fy_px=fy, cx_px=cx, cy_px=cy,
                        dist_coeffs=dist, camera=str(data.get("camera", "camera")),
-                       source=dict(data.get("source") or {}))
+                       source=dict(source))

@@ -64,7 +64,7 @@ class DistanceLog:
 def load_distance_log(path: Path, tolerance: float | None = None) -> DistanceLog:
     """Read a CSV (with a header) or JSON-lines distance log."""
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise UsageError(f"distance log not found: {path}", "check the path") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -93,8 +93,10 @@ def load_distance_log(path: Path, tolerance: float | None = None) -> DistanceLog
 
 
 def _csv_rows(text: str) -> list[dict[str, str]]:
+    """Rows keyed by the header; surplus fields (DictReader's None key) are dropped."""
     reader = csv.DictReader(line for line in text.splitlines() if line.strip())
-    return [{(k or "").strip(): (v or "").strip() for k, v in row.items()} for row in reader]
+    return [{k.strip(): (v or "").strip() for k, v in row.items() if isinstance(k, str)}
+            for row in reader]
 
 
 def _json_rows(text: str, path: Path) -> list[dict[str, object]]:

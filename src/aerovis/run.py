@@ -60,8 +60,13 @@ def run_detect(
     warn: Callable[[str], None] = lambda message: None,
     stop_requested: Callable[[], bool] = lambda: False,
     prefetch_depth: int = 4,
+    fail: Callable[[str], None] | None = None,
 ) -> RunStats:
-    """Process every selected frame of every source; write each frame's record to all sinks."""
+    """Process every selected frame of every source; write each frame's record to all sinks.
+
+    `fail` reports a source that broke off (the run goes on with the next and ends with exit
+    3); unlike `warn` it must not be silenced by `-q`."""
+    fail = fail or warn
     progress = progress or NoProgress()
     stats = RunStats()
     started = time.perf_counter()
@@ -90,7 +95,7 @@ def run_detect(
                     break
         except InputError as error:
             stats.read_failures.append(error.one_line())
-            warn(error.one_line())
+            fail(error.one_line())
         finally:
             reader.close()  # type: ignore[union-attr]
             broken = getattr(source, "broken_frames", 0)

@@ -12,7 +12,13 @@ from types import FrameType
 import typer
 
 from aerovis.calibration import load_calibration
-from aerovis.cli.console import FrameProgress, Messages, profile_table, silence_stdout
+from aerovis.cli.console import (
+    FrameProgress,
+    Messages,
+    error,
+    profile_table,
+    silence_stdout,
+)
 from aerovis.distance import DistanceOf, constant_distance, load_distance_log
 from aerovis.errors import ExitCode, UsageError
 from aerovis.pipeline.loader import load_pipeline_file
@@ -90,7 +96,8 @@ def detect(
         help="Live udp:// input: `latest` (newest frame, skipped ones counted) or `every`.",
     ),
     timeout: float = typer.Option(
-        10.0, "--timeout", min=0.1, help="Live input: seconds to wait for video before it is lost."
+        10.0, "--timeout", min=0.1, max=3600,
+        help="Live input: seconds to wait for video before it is lost.",
     ),
     reconnect: int = typer.Option(
         0, "--reconnect", min=0, help="Live input: times to listen again after a loss (backoff)."
@@ -125,7 +132,7 @@ def detect(
     try:
         with _sigint_to(stop), bar or nullcontext():
             stats = run_detect(runner, sources, sinks, progress=bar, warn=messages.warn,
-                               stop_requested=stop)
+                               stop_requested=stop, fail=error)
     except BrokenPipeError:
         # The reader went away (`| head`): what it wanted was written; end quietly.
         silence_stdout()

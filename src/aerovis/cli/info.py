@@ -12,6 +12,7 @@ import typer
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
+from aerovis.calibration import load_calibration
 from aerovis.detectors.profile import (
     ModelProfile,
     load_profile,
@@ -27,9 +28,13 @@ from aerovis.stages.base import SLOTS
 
 def validate(
     pipeline: str = typer.Argument(..., help="A pipeline YAML file or a shipped name."),
+    calibration: Path | None = typer.Option(
+        None, "--calibration", "-c", help="Calibration the metric stages would get from detect."
+    ),
 ) -> None:
     """Check a pipeline file without opening any source; exit 2 with the reason if invalid."""
-    spec = load_pipeline_file(resolve_pipeline(pipeline))
+    camera = load_calibration(calibration) if calibration else None
+    spec = load_pipeline_file(resolve_pipeline(pipeline), calibration=camera)
     chain = " -> ".join(stage.name for stage in spec.stages)
     count = len(spec.stages)
     print(f"ok: {spec.path}: pipeline {spec.name!r}, {count} stage{'s' if count != 1 else ''}: "

@@ -49,15 +49,19 @@ def parse_located(text: str, filename: str) -> LocatedDocument:
     if root is None:
         raise PipelineError(f"{filename}: the file is empty", "write a pipeline: version, stages")
     lines: dict[KeyPath, int] = {}
-    value = _build(root, (), lines, filename, yaml.SafeLoader(""))
+    value = _build(root, (), lines, filename, yaml.SafeLoader(""), frozenset())
     return LocatedDocument(value=value, lines=lines)
 
 
 def _build(
     node: yaml.Node, path: KeyPath, lines: dict[KeyPath, int], filename: str,
-    loader: yaml.SafeLoader,
+    loader: yaml.SafeLoader, open_nodes: frozenset[int],
 ) -> Any:
     lines.setdefault(path, node.start_mark.line + 1)
+    if id(node) in open_nodes:
+        raise PipelineError(f"{filename}:{node.start_mark.line + 1}: an alias refers to itself",
+                            "remove the recursive `*alias`")
+    inside = open_nodes | {id(node)}
     if isinstance(node, yaml.MappingNode):
         result: dict[Any, Any] = {}
         for key_node, value_node in node.value:
@@ -73,11 +77,11 @@ def _build(
                     "keep one of them",
                 )
             lines[(*path, key)] = key_node.start_mark.line + 1
-            result[key] = _build(value_node, (*path, key), lines, filename, loader)
+            result[key] = _build(value_node, (*path, key), lines, filename, loader, inside)
         return result
     if isinstance(node, yaml.SequenceNode):
         return [
-            _build(item, (*path, index), lines, filename, loader)
+            _build(item, (*path, index), lines, filename, loader, inside)
             for index, item in enumerate(node.value)
         ]
     try:

@@ -7,6 +7,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
+import numpy as np
 
 from aerovis.errors import InputError
 from aerovis.frame import Frame
@@ -20,6 +21,26 @@ IMAGE_SUFFIXES = frozenset(
 def is_image_path(path: Path) -> bool:
     """Whether the file name says it is an image OpenCV can decode."""
     return path.suffix.lower() in IMAGE_SUFFIXES
+
+
+def looks_truncated(path: Path) -> bool:
+    """A JPEG whose end-of-image marker is missing: libjpeg would decode it partly (grey
+    below the cut) with a warning of its own on stderr."""
+    if path.suffix.lower() not in (".jpg", ".jpeg"):
+        return False
+    with path.open("rb") as handle:
+        handle.seek(0, 2)
+        size = handle.tell()
+        handle.seek(max(0, size - 64))
+        tail = handle.read().rstrip(b"\x00\r\n ")
+    return not tail.endswith(b"\xff\xd9")
+
+
+def read_image(path: Path) -> np.ndarray | None:
+    """The image as BGR, or None when it cannot be decoded whole."""
+    if looks_truncated(path):
+        return None
+    return cv2.imread(str(path), cv2.IMREAD_COLOR)
 
 
 def natural_key(path: Path) -> list[int | str]:
@@ -48,7 +69,7 @@ class ImageSequenceSource:
                 break
             if not self.selection.wants(index):
                 continue
-            image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+            image = read_image(path)
             if image is None:
                 unreadable.append(str(path))
                 continue

@@ -11,7 +11,7 @@ from aerovis.errors import InputError, UsageError
 from aerovis.sources.base import FrameSelection, Source
 from aerovis.sources.images import ImageSequenceSource, is_image_path, natural_key
 from aerovis.sources.udp import Policy, StreamFormat, UdpSource
-from aerovis.sources.video import VideoSource
+from aerovis.sources.video import VideoSource, is_video_path
 
 _GLOB_CHARS = frozenset("*?[")
 
@@ -40,7 +40,7 @@ def resolve_inputs(
     for text in inputs:
         if text.startswith("udp://"):
             sources.append(UdpSource(text, stream.stream_format, stream.policy,
-                                     stream.timeout_s, stream.reconnect, status))
+                                     stream.timeout_s, stream.reconnect, status, selection))
             continue
         if "://" in text:
             scheme = text.split("://", 1)[0]
@@ -69,9 +69,10 @@ def _file_source(text: str, path: Path, selection: FrameSelection) -> Source:
 def _folder_source(
     text: str, folder: Path, selection: FrameSelection, warn: Callable[[str], None]
 ) -> Source:
-    files = sorted((p for p in folder.iterdir() if p.is_file()), key=natural_key)
+    files = sorted((p for p in folder.iterdir() if p.is_file() and not p.name.startswith(".")),
+                   key=natural_key)
     images = [p for p in files if is_image_path(p)]
-    skipped = [p.name for p in files if not is_image_path(p) and not p.name.startswith(".")]
+    skipped = [p.name for p in files if not is_image_path(p)]
     if not images:
         raise InputError(
             f"no images in folder {text}",
@@ -93,6 +94,14 @@ def _glob_sources(
     if not matches:
         raise InputError(f"no files match {pattern!r}", "check the pattern (quote it)")
     images = [p for p in matches if is_image_path(p)]
+    videos = [p for p in matches if is_video_path(p)]
+    skipped = [p.name for p in matches if not is_image_path(p) and not is_video_path(p)]
+    if skipped:
+        shown = ", ".join(skipped[:5]) + (" ..." if len(skipped) > 5 else "")
+        warn(f"{pattern}: skipped {len(skipped)} file(s) that are neither images nor videos: "
+             f"{shown}")
+    if not images and not videos:
+        raise InputError(f"no images or videos match {pattern!r}", "check the pattern")
     sources: list[Source] = [ImageSequenceSource(pattern, images, selection)] if images else []
-    sources.extend(VideoSource(p, selection) for p in matches if not is_image_path(p))
+    sources.extend(VideoSource(p, selection) for p in videos)
     return sources

@@ -27,6 +27,7 @@ import numpy as np
 
 from aerovis.errors import InputError, StreamError, UsageError
 from aerovis.frame import Frame
+from aerovis.sources.base import FrameSelection
 
 Policy = Literal["latest", "every"]
 StreamFormat = Literal["auto", "h264", "mpegts"]
@@ -106,6 +107,7 @@ class UdpSource:
         self, url: str, stream_format: StreamFormat = "auto", policy: Policy = "latest",
         timeout_s: float = 10.0, reconnect: int = 0,
         status: Callable[[str], None] = lambda message: None,
+        selection: FrameSelection | None = None,
     ) -> None:
         if policy not in POLICIES:
             raise UsageError(f"unknown --live policy {policy!r}", "use latest or every")
@@ -118,6 +120,7 @@ class UdpSource:
         self.timeout_s = timeout_s
         self.reconnect = reconnect
         self.status = status
+        self.selection = selection or FrameSelection()
         self.broken_frames = 0
         self.should_stop: Callable[[], bool] = lambda: False
         check_port_free(self.address)
@@ -126,10 +129,23 @@ class UdpSource:
         return None
 
     def __iter__(self) -> Iterator[Frame]:
+        """Frames as the policy hands them over. `--start` skips the stream's first decoded
+        frames, `--stride` keeps every n-th frame handed over, `--max-frames` ends the run
+        (normally) after that many."""
         reader = _Reader(self)
         reader.start()
+        selection, handed, emitted = self.selection, 0, 0
         try:
-            yield from reader.frames()
+            for frame in reader.frames():
+                if frame.index < selection.start:
+                    continue
+                handed += 1
+                if (handed - 1) % selection.stride:
+                    continue
+                yield frame
+                emitted += 1
+                if selection.done(emitted):
+                    return
         finally:
             reader.stop()
 
@@ -154,7 +170,9 @@ class _Reader:
         self._stop.set()
         with self._changed:
             self._changed.notify_all()
-        self._thread.join(timeout=self.source.timeout_s + 2)
+        # FFmpeg may be blocked in a read for up to its timeout; the thread is a daemon and
+        # sees the stop as soon as that returns, so do not hold up Ctrl-C for it.
+        self._thread.join(timeout=1.0)
 
     # consumer side ----------------------------------------------------------------------
     def frames(self) -> Iterator[Frame]:
@@ -261,6 +279,9 @@ class _Reader:
                 raise InputError(f"cannot listen on {source.name}: {error.strerror}") from None
         received = False
         try:
+            if not container.streams.video:
+                raise StreamError(f"{source.name}: the stream carries no video track",
+                                  "check what the sender sends")
             stream = container.streams.video[0]
             stream.thread_type = "SLICE"
             stream.thread_count = 1

@@ -16,6 +16,17 @@ from aerovis.sources.base import FrameSelection
 _COUNT_SLACK = 0.02
 
 
+VIDEO_SUFFIXES = frozenset(
+    {".mp4", ".m4v", ".mov", ".mkv", ".webm", ".avi", ".ts", ".mts", ".m2ts", ".mpg", ".mpeg",
+     ".flv", ".wmv", ".h264", ".264", ".h265", ".hevc", ".ogv", ".3gp"}
+)
+
+
+def is_video_path(path: Path) -> bool:
+    """Whether the file name says it is a video (used to sort glob matches)."""
+    return path.suffix.lower() in VIDEO_SUFFIXES
+
+
 #: FFmpeg's decoder threads. aerovis decodes on a reader thread of its own beside the stages;
 #: one decoder thread there beats FFmpeg's frame threading, which fights the stages for the
 #: same cores (benchmarks/detect_throughput.py: about 390 against 290 frames/s on 2 cores).
