@@ -79,7 +79,7 @@ def _plain(value: Any) -> Any:
 def frame_record(
     frame: Frame, detections: list[Detection], fields: dict[str, Any] | None = None
 ) -> dict[str, Any]:
-    """The JSON-lines record of one processed frame (DESIGN.md, schema frame-record.v1);
+    """The JSON-lines record of one processed frame (schema frame-record.v1);
     `fields` are frame-level values stages added, such as `proceed`."""
     record: dict[str, Any] = {
         "source": frame.source,

@@ -21,9 +21,8 @@ from aerovis.pipeline.runtime import StageTiming
 class Messages:
     """Writes aerovis's own lines to stderr; `-q` keeps only errors."""
 
-    def __init__(self, quiet: bool = False, verbose: bool = False) -> None:
+    def __init__(self, quiet: bool = False) -> None:
         self.quiet = quiet
-        self.verbose = verbose
         self.console = Console(stderr=True, highlight=False, soft_wrap=True)
 
     def warn(self, message: str) -> None:

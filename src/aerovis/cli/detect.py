@@ -112,7 +112,7 @@ def detect(
     found. Exit 0 when all inputs were read, 3 when one could not be (the records of the
     others, and of the frames before the break, are complete), 130 when interrupted.
     """
-    messages = Messages(quiet=quiet, verbose=verbose)
+    messages = Messages(quiet=quiet)
     distance_of = _distance_source(distance, distance_log, distance_tolerance)
     camera = load_calibration(calibration) if calibration else None
     spec = load_pipeline_file(resolve_pipeline(pipeline), calibration=camera)

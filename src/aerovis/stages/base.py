@@ -45,6 +45,8 @@ class FrameContext:
     frame: Frame
     image: np.ndarray
     hsv: np.ndarray | None = None
+    #: The image `hsv` was computed from: a later stage that replaces `image` makes it stale.
+    hsv_of: np.ndarray | None = None
     gray: np.ndarray | None = None
     mask: np.ndarray | None = None
     edges: np.ndarray | None = None

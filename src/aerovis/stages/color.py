@@ -75,8 +75,9 @@ class HsvMask(Stage):
         self._spans = [span for lo, hi in params.ranges for span in split_wrapping(lo, hi)]
 
     def process(self, ctx: FrameContext) -> None:
-        if ctx.hsv is None:
+        if ctx.hsv is None or ctx.hsv_of is not ctx.image:
             ctx.hsv = cv2.cvtColor(ctx.image, cv2.COLOR_BGR2HSV)
+            ctx.hsv_of = ctx.image
         mask: np.ndarray | None = None
         for lower, upper in self._spans:
             part = cv2.inRange(ctx.hsv, lower, upper)

@@ -86,7 +86,10 @@ class Contours(Stage):
         low = p.min_area_px
         if self._scale is not None and p.min_area_m2 is not None:
             px_per_m = self._scale.px_per_m(ctx)
-            if px_per_m is not None:
+            if px_per_m is None:
+                ctx.warnings.append("no distance for the frame: min_area_m2 not applied, "
+                                    "only min_area_px")
+            else:
                 metric = p.min_area_m2 * px_per_m**2
                 low = metric if low is None else max(low, metric)
         return low

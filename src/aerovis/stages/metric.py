@@ -52,8 +52,9 @@ class MetricAreaParams(Params):
     )
 
 
-#: Resolution of the wall drawing used for `passable`.
+#: Resolution of the wall drawing used for `passable` (coarser for openings over 20 m).
 _PASS_GRID_PER_M = 100.0
+_PASS_GRID_MAX_PX = 2000
 
 
 def oriented_size(points: np.ndarray) -> tuple[float, float]:
@@ -67,10 +68,12 @@ def oriented_size(points: np.ndarray) -> tuple[float, float]:
 
 def fits_through(outline_m: np.ndarray, footprint_m: tuple[float, float]) -> bool:
     """Whether a rectangle of `footprint_m` (w, h) fits inside an outline given in metres."""
-    grid = outline_m * _PASS_GRID_PER_M
+    extent = float((outline_m.max(axis=0) - outline_m.min(axis=0)).max())
+    per_m = min(_PASS_GRID_PER_M, _PASS_GRID_MAX_PX / max(extent, 1e-9))  # bounded memory
+    grid = outline_m * per_m
     low = grid.min(axis=0)
     width, height = (math.ceil(v) + 3 for v in grid.max(axis=0) - low)
-    fw, fh = (max(1, math.ceil(v * _PASS_GRID_PER_M)) for v in footprint_m)
+    fw, fh = (max(1, math.ceil(v * per_m)) for v in footprint_m)
     if fw > width or fh > height:
         return False
     mask = np.zeros((height, width), np.uint8)
@@ -116,7 +119,7 @@ class MetricArea(Stage):
         yaw_tan = self._yaw_tan(ctx, calibration) if distance is not None else 0.0
         for blob in ctx.contours:
             if distance is None:
-                blob.extra.update(area_m2=None, width_m=None, height_m=None)
+                blob.extra.update(area_m2=None, width_m=None, height_m=None, wall_yaw_deg=None)
                 if drone is not None:
                     blob.extra["passable"] = None
                 continue
