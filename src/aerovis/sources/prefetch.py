@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import queue
 import threading
+import time
 from collections.abc import Iterable, Iterator
 from typing import Generic, TypeVar
 
@@ -46,8 +47,9 @@ class Prefetcher(Generic[T]):
         return False
 
     def _fill(self) -> None:
-        iterator = iter(self._items)
+        iterator: Iterator[T] | None = None
         try:
+            iterator = iter(self._items)
             for item in iterator:
                 if not self._put(item):
                     return
@@ -68,10 +70,12 @@ class Prefetcher(Generic[T]):
                 raise item.error
             yield item  # type: ignore[misc]
 
-    def close(self) -> None:
-        """Stop reading ahead and wait for the reader to finish."""
+    def close(self, wait_s: float = 5.0) -> None:
+        """Stop reading ahead and wait (a bounded time: the thread is a daemon) for the reader
+        to finish."""
         self._stop.set()
-        while self._thread.is_alive():
+        deadline = time.monotonic() + wait_s
+        while self._thread.is_alive() and time.monotonic() < deadline:
             with contextlib.suppress(queue.Empty):
                 self._queue.get(timeout=0.05)
             self._thread.join(timeout=0.05)
