@@ -41,7 +41,7 @@ def test_ctrl_c_leaves_only_complete_lines_and_exits_130(tmp_path: Path) -> None
     image = np.full((720, 1280, 3), 90, np.uint8)
     cv2.circle(image, (640, 360), 80, (20, 20, 220), -1)
     for i in range(400):
-        cv2.imwrite(str(folder / f"{i:04d}.png"), image, [cv2.IMWRITE_PNG_COMPRESSION, 0])
+        cv2.imwrite(str(folder / f"{i:04d}.png"), image, [cv2.IMWRITE_PNG_COMPRESSION, 1])
     process = subprocess.Popen(
         [sys.executable, "-m", "aerovis", "detect", str(folder)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
