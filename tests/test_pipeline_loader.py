@@ -73,6 +73,7 @@ BAD = {
     "recursive alias": ("version: 1\nstages: &a [*a]\n", "an alias refers to itself"),
     "no version": ("stages: [emit]\n", "missing `version`"),
     "future version": ("version: 2\nstages: [emit]\n", "x.yaml:1: version: unsupported version 2"),
+    "float version": ("version: 1.0\nstages: [emit]\n", "unsupported version 1.0"),
     "unknown top-level key": ("version: 1\nsteps: []\n", "x.yaml:2: steps: unknown key"),
     "stage item with two names": (
         "version: 1\nstages:\n  - {contours: {}, emit: {}}\n", "x.yaml:3: stages[0]: each stage"

@@ -126,7 +126,7 @@ def _check_version(top: dict[str, Any], report: _Reporter) -> None:
     version = top.get("version")
     if version is None:
         raise report.error((), "missing `version`", "add `version: 1` at the top")
-    if isinstance(version, bool) or version not in SUPPORTED_VERSIONS:
+    if type(version) is not int or version not in SUPPORTED_VERSIONS:
         raise report.error(
             ("version",), f"unsupported version {version!r}",
             f"this aerovis reads version {', '.join(map(str, SUPPORTED_VERSIONS))}",
