@@ -72,6 +72,7 @@ def run_detect(
     started = time.perf_counter()
     for source in sources:
         progress.start_source(source.name, source.expected_frames())
+        runner.start_source()
         live = getattr(source, "live", False)
         if live:
             # A live source has its own reader thread and hand-over policy; reading ahead

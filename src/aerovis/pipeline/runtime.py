@@ -47,6 +47,16 @@ class PipelineRunner:
             StageTiming(f"{i}:{stage.name}") for i, stage in enumerate(self.spec.stages)
         ]
 
+    @property
+    def stateful(self) -> bool:
+        """Whether any stage carries state from frame to frame (it cannot run in chunks)."""
+        return any(stage.stateful for stage in self.spec.stages)
+
+    def start_source(self) -> None:
+        """Reset the stages' state across frames: a new source starts from nothing."""
+        for stage in self.spec.stages:
+            stage.reset()
+
     def process(self, frame: Frame) -> list[Detection]:
         """The detections of one frame."""
         return self.process_frame(frame).detections

@@ -2,7 +2,9 @@
 
 A stage is registered by name. Its parameters are a pydantic model that refuses unknown keys
 and coerces nothing (YAML is already typed: `2.0` is not an iteration count). Heavy resources
-load once in `__init__`; `process` runs per frame and must not keep per-frame state.
+load once in `__init__`; `process` runs per frame. A stage that keeps state across the frames
+of one source (persistence, tracks) sets `stateful` and clears that state in `reset`, which the
+runner calls at the start of every source; other stages keep no state between frames.
 """
 
 from __future__ import annotations
@@ -83,6 +85,8 @@ class Stage:
     Params: ClassVar[type[Params]]
     reads: ClassVar[tuple[str, ...]] = ()
     writes: ClassVar[tuple[str, ...]] = ()
+    #: True when `process` keeps state from one frame to the next of the same source.
+    stateful: ClassVar[bool] = False
 
     def __init__(self, params: Any, setup: StageSetup) -> None:
         self.params = params
@@ -95,6 +99,9 @@ class Stage:
     def slots_written(self) -> tuple[str, ...]:
         """Slots this instance writes (may depend on its parameters)."""
         return self.writes
+
+    def reset(self) -> None:
+        """Forget what earlier frames left behind; called at the start of every source."""
 
     def process(self, ctx: FrameContext) -> None:  # pragma: no cover - abstract
         """Run on one frame: read slots from `ctx`, write results back into it."""
