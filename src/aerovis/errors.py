@@ -17,6 +17,7 @@ class ExitCode(IntEnum):
     USAGE = 2
     INPUT = 3
     STREAM = 4
+    GATE = 5
     INTERRUPTED = 130
 
 

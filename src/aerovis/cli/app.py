@@ -10,6 +10,7 @@ import typer
 
 from aerovis import __version__
 from aerovis.cli import calibrate, detect, info
+from aerovis.cli import eval as eval_cli
 from aerovis.cli.console import error, silence_stdout
 from aerovis.errors import AerovisError, ExitCode
 
@@ -55,6 +56,7 @@ app.command("validate")(info.validate)
 app.command("stages")(info.stages)
 app.command("pipelines")(info.pipelines)
 app.command("models")(info.models)
+app.command("eval")(eval_cli.eval_command)
 
 
 def main(argv: list[str] | None = None) -> None:

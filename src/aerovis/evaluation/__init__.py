@@ -1,0 +1,1 @@
+"""Scoring detections against truth: records, source correspondence, matching, metrics, gates."""
