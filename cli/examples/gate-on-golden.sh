@@ -1,27 +1,26 @@
 #!/usr/bin/env bash
-# CI gate: run a pipeline over a recorded flight and fail when its detections differ from the
-# reviewed golden output. aerovis's output of a file run is deterministic, so a plain diff is
-# the comparison; review the diff and re-bless the golden file when a change is intended.
+# CI gate: run a pipeline over a recorded flight and fail when it finds too little of what the
+# truth holds, or too much that it does not. The truth is a file of frame records: the
+# reviewed ground truth, or a reviewed golden output of an earlier run. Scores have
+# tolerances, so the gate holds across CPUs and encoders, and when the pipeline improves.
 #
-#   cli/examples/gate-on-golden.sh FLIGHT GOLDEN.jsonl [PIPELINE]
-#   cli/examples/gate-on-golden.sh samples/red-obstacle.mp4 samples/golden/red-obstacle.jsonl
+#   cli/examples/gate-on-golden.sh FLIGHT TRUTH.jsonl [PIPELINE]
+#   cli/examples/gate-on-golden.sh samples/red-obstacle.mp4 samples/truth/red-obstacle.jsonl
+#   MIN_RECALL=0.99 cli/examples/gate-on-golden.sh samples/red-obstacle.mp4 samples/golden/red-obstacle.jsonl
+#
+# Exit 0 passed, 5 a gate failed (the line on stderr names it), 2 a bad pipeline or a truth
+# that does not describe the flight, 3 an unreadable flight or truth file.
 set -euo pipefail
 
-flight=${1:?usage: gate-on-golden.sh FLIGHT GOLDEN.jsonl [PIPELINE]}
-golden=${2:?usage: gate-on-golden.sh FLIGHT GOLDEN.jsonl [PIPELINE]}
+usage="usage: gate-on-golden.sh FLIGHT TRUTH.jsonl [PIPELINE]"
+flight=${1:?$usage}
+truth=${2:?$usage}
 pipeline=${3:-red-obstacle}
 
 actual=$(mktemp)
 trap 'rm -f "$actual"' EXIT
 
-# Exit codes 2 (bad pipeline) and 3 (unreadable flight) fail the gate on their own.
 aerovis detect "$flight" --pipeline "$pipeline" --quiet --out "$actual"
-
-if ! diff -q "$golden" "$actual" >/dev/null; then
-    changed=$(diff "$golden" "$actual" | grep -c '^>' || true)
-    echo "gate: $changed of $(wc -l <"$golden") frame records differ from $golden" >&2
-    # head closes the pipe early; with pipefail that SIGPIPE would be the script's status
-    diff "$golden" "$actual" | head -n 6 >&2 || true
-    exit 1
-fi
-echo "gate: $(wc -l <"$actual") frame records match $golden"
+# Boxes match at IoU >= 0.5: a detection a pixel or two off still counts, a miss does not.
+aerovis eval "$actual" "$truth" --iou "${MIN_IOU:-0.5}" \
+    --min-recall "${MIN_RECALL:-0.95}" --min-precision "${MIN_PRECISION:-0.95}"
