@@ -11,6 +11,7 @@ import typer
 from aerovis import __version__
 from aerovis.cli import calibrate, detect, info
 from aerovis.cli import eval as eval_cli
+from aerovis.cli import tune as tune_cli
 from aerovis.cli.console import error, silence_stdout
 from aerovis.errors import AerovisError, ExitCode
 
@@ -57,6 +58,7 @@ app.command("stages")(info.stages)
 app.command("pipelines")(info.pipelines)
 app.command("models")(info.models)
 app.command("eval")(eval_cli.eval_command)
+app.command("tune")(tune_cli.tune)
 
 
 def main(argv: list[str] | None = None) -> None:
