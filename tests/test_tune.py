@@ -1,0 +1,191 @@
+"""`aerovis tune`: mask ranges from a marked object, parameter search against truth, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+
+from aerovis.evaluation.matching import iou
+from aerovis.tuning.mask_ranges import propose_mask
+from aerovis.tuning.roi import Roi
+
+from conftest import CLIP, IMAGES, REPO, SAMPLES, read_jsonl
+
+TRUTH = SAMPLES / "truth"
+PAPER = REPO / "pipelines" / "red-obstacle-paper.yaml"
+
+
+def _one_error_line(result, code: int, *words: str) -> None:
+    assert result.code == code, result.stderr
+    assert "Traceback" not in result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("aerovis: error: "), result.stderr
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+def _scores(cli, detections: Path, truth: Path) -> dict:
+    result = cli("eval", detections, truth, "--json")
+    assert result.code == 0, result.stderr
+    return json.loads(result.stdout)["all"]
+
+
+def _truth_box(name: str) -> str:
+    row = next(r for r in read_jsonl(SAMPLES / "images.truth.jsonl") if r["file"].endswith(name))
+    return ",".join(map(str, row["bbox"]))
+
+
+# ------------------------------------------------------------------ --roi
+
+
+def test_a_wrong_mask_is_recovered_from_one_still(cli, tmp_path: Path) -> None:
+    """A pipeline looking for blue finds nothing; tuned on one still it finds the red
+    obstacle, and the range holds on the clip and the other stills it never saw."""
+    blue = tmp_path / "blue.yaml"
+    text = PAPER.read_text().replace("[[0, 100, 20], [5, 255, 255]]",
+                                     "[[100, 100, 20], [130, 255, 255]]")
+    blue.write_text(text.replace("[[175, 100, 20], [179, 255, 255]]",
+                                 "[[95, 100, 20], [99, 255, 255]]"))
+    still = IMAGES / "04-rect-near.png"
+    truth_box = tuple(int(v) for v in _truth_box("04-rect-near.png").split(","))
+    found = cli("detect", still, "-p", blue, "-q").records[0]["detections"]
+    assert all(iou(tuple(d["bbox"]), truth_box) < 0.1 for d in found)  # blue clutter at most
+    tuned = tmp_path / "tuned.yaml"
+    result = cli("tune", still, "--roi", _truth_box("04-rect-near.png"), "-p", blue,
+                 "--out", tuned)
+    assert result.code == 0, result.stderr
+    assert "pixel precision" in result.stdout and "IoU" in result.stdout
+    (mask,) = [s["hsv_mask"] for s in yaml.safe_load(tuned.read_text())["stages"]
+               if isinstance(s, dict) and "hsv_mask" in s]
+    ((lower, upper),) = mask["ranges"]
+    assert lower[0] > upper[0]  # red wraps through hue 0
+    det = tmp_path / "clip.jsonl"
+    assert cli("detect", CLIP, "-p", tuned, "-q", "-o", det).code == 0
+    clip = _scores(cli, det, TRUTH / "red-obstacle.jsonl")
+    assert clip["recall"] >= 0.95 and clip["false_on_empty"] == 0
+    det_images = tmp_path / "images.jsonl"
+    assert cli("detect", IMAGES, "-p", tuned, "-q", "-o", det_images).code == 0
+    stills = _scores(cli, det_images, TRUTH / "images.jsonl")
+    assert stills["recall"] == 1.0 and stills["precision"] == 1.0
+
+
+def _scene(seed: int, gain: float) -> tuple[np.ndarray, tuple[int, int, int, int]]:
+    """A grey noisy scene with patches of several hues and one yellow-green object."""
+    rng = np.random.default_rng(seed)
+    hsv = np.zeros((360, 480, 3), np.uint8)
+    hsv[..., 1] = rng.integers(0, 40, hsv.shape[:2])
+    hsv[..., 2] = rng.integers(60, 200, hsv.shape[:2])
+    for hue in (0, 15, 100, 120, 150, 170):  # red, orange, blues, purple, pink clutter
+        x, y = int(rng.integers(0, 420)), int(rng.integers(0, 300))
+        hsv[y:y + 50, x:x + 50] = (hue, int(rng.integers(120, 255)), int(rng.integers(90, 250)))
+    x, y = int(rng.integers(20, 380)), int(rng.integers(20, 260))
+    obj = hsv[y:y + 60, x:x + 80]
+    obj[..., 0] = rng.integers(36, 44, obj.shape[:2])
+    obj[..., 1] = rng.integers(150, 230, obj.shape[:2])
+    obj[..., 2] = rng.integers(110, 220, obj.shape[:2])
+    bgr = cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR).astype(np.float32) * gain
+    return np.clip(bgr, 0, 255).astype(np.uint8), (x, y, 80, 60)
+
+
+def test_mask_proposal_on_another_colour_holds_on_a_new_scene(cli, tmp_path: Path) -> None:
+    image, box = _scene(seed=3, gain=1.0)
+    proposal = propose_mask(image, Roi(*box))
+    (h0, s0, _), (h1, _, _) = proposal.range.lower, proposal.range.upper
+    assert h0 <= 38 and h1 >= 42 and h1 - h0 < 30 and s0 >= 32
+    assert proposal.precision > 0.95 and proposal.recall > 0.95
+    path = tmp_path / "train.png"
+    cv2.imwrite(str(path), image)
+    tuned = tmp_path / "green.yaml"
+    roi = ",".join(map(str, box))
+    assert cli("tune", path, "--roi", roi, "-p", PAPER, "--label", "marker",
+               "-o", tuned).code == 0
+    other, other_box = _scene(seed=11, gain=0.85)  # held out: other layout, dimmer
+    held_out = tmp_path / "held-out.png"
+    cv2.imwrite(str(held_out), other)
+    (record,) = cli("detect", held_out, "-p", tuned, "-q").records
+    (found,) = record["detections"]
+    assert found["label"] == "marker"
+    assert all(abs(a - b) <= 3 for a, b in zip(found["bbox"], other_box, strict=True))
+
+
+@pytest.mark.parametrize("roi, words", [
+    ("1200,600,200,200", ("reaches outside the 1280x720 image",)),
+    ("10,10,0,20", ("has zero size",)),
+    ("0,0,1280,720", ("covers the whole image",)),
+    ("10,10,20", ("--roi must be X,Y,W,H",)),
+    ("-5,10,20,20", ("starts outside the image",)),
+])
+def test_bad_roi(cli, roi, words) -> None:
+    _one_error_line(cli("tune", IMAGES / "02-rect-far.png", "--roi", roi), 2, *words)
+
+
+def test_roi_bad_input_otherwise(cli, tmp_path: Path) -> None:
+    still = IMAGES / "02-rect-far.png"
+    _one_error_line(cli("tune", still, "--roi", "1,1,5,5", "-p", "entry-points"), 2,
+                    "no hsv_mask stage")
+    _one_error_line(cli("tune", tmp_path / "none.png", "--roi", "1,1,5,5"), 3, "no such image")
+    _one_error_line(cli("tune", still), 2, "give --roi")
+    _one_error_line(cli("tune", still, "--roi", "1,1,5,5", "--truth", TRUTH / "images.jsonl"),
+                    2, "not both")
+
+
+# ------------------------------------------------------------------ --truth
+
+
+def test_search_improves_a_deliberately_bad_start(cli, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(PAPER.read_text().replace("min_radius_px: 10", "min_radius_px: 35")
+                   .replace("[0, 100, 20]", "[0, 200, 20]")
+                   .replace("[175, 100, 20]", "[175, 200, 20]"))
+    tuned = tmp_path / "tuned.yaml"
+    result = cli("tune", CLIP, "--truth", TRUTH / "red-obstacle.jsonl", "-p", bad,
+                 "--evals", "24", "--stride", "3", "--out", tuned)
+    assert result.code == 0, result.stderr
+    lines = result.stdout.splitlines()
+    start = float(lines[0].split()[2])
+    best = float(lines[1].split()[2])
+    assert lines[0].startswith("start F1") and lines[1].startswith("best  F1")
+    assert start < 0.8 and best > start + 0.15
+    # The whole clip (two thirds of it unseen by the search) agrees.
+    before, after = tmp_path / "before.jsonl", tmp_path / "after.jsonl"
+    assert cli("detect", CLIP, "-p", bad, "-q", "-o", before).code == 0
+    assert cli("detect", CLIP, "-p", tuned, "-q", "-o", after).code == 0
+    truth = TRUTH / "red-obstacle.jsonl"
+    assert _scores(cli, after, truth)["f1"] > _scores(cli, before, truth)["f1"] + 0.15
+
+
+def test_search_is_deterministic_whatever_the_memory_cap(cli, tmp_path: Path) -> None:
+    outs = []
+    for cache in ("0", "256"):
+        out = tmp_path / f"tuned-{cache}.yaml"
+        result = cli("tune", CLIP, "--truth", TRUTH / "red-obstacle.jsonl", "-p", PAPER,
+                     "--param", "enclosing_circle.min_radius_px", "--evals", "6",
+                     "--stride", "10", "--seed", "7", "--cache-mb", cache, "-o", out)
+        assert result.code == 0, result.stderr
+        outs.append(out.read_text())
+        held = result.stdout.splitlines()[-2]
+        assert held.startswith("frames: 15, " + ("0 held" if cache == "0" else "15 held"))
+    assert outs[0] == outs[1]
+
+
+def test_truth_search_bad_input(cli, tmp_path: Path) -> None:
+    truth = TRUTH / "red-obstacle.jsonl"
+    _one_error_line(cli("tune", CLIP, "--truth", truth, "-p", "person-hog"), 2,
+                    "no mask or size parameter to search", "--param")
+    _one_error_line(cli("tune", CLIP, "--truth", truth, "--budget-s", "0"), 2,
+                    "--budget-s must be > 0")
+    _one_error_line(cli("tune", CLIP, "--truth", truth, "-p", PAPER, "--param",
+                        "enclosing_circle.min_radius"), 2, "no numeric parameter",
+                    "min_radius_px")
+    _one_error_line(cli("tune", CLIP, "--truth", truth, "-p", PAPER, "--param", "emit.label"),
+                    2, "no numeric parameter")
+    _one_error_line(cli("tune", CLIP, "--truth", TRUTH / "images.jsonl", "-p", PAPER,
+                        "--evals", "2"), 2, "has no truth")
+    _one_error_line(cli("tune", "udp://@:5000", "--truth", truth), 2, "live stream")
+    _one_error_line(cli("tune", CLIP, "--truth", tmp_path / "none.jsonl"), 3,
+                    "truth file not found")
