@@ -10,7 +10,7 @@ import pytest
 from aerovis.evaluation.matching import iou, match_frame
 from aerovis.evaluation.records import Box
 
-from conftest import CLIP, IMAGES, REPO, SAMPLES
+from conftest import CLIP, IMAGES, REPO, SAMPLES, run_process
 
 TRUTH = SAMPLES / "truth"
 CLIP_RECORDS = TRUTH / "red-obstacle.jsonl"
@@ -85,6 +85,13 @@ def test_a_stricter_pipeline_loses_recall(cli, tmp_path: Path) -> None:
     failed = cli("eval", det, CLIP_RECORDS, "--min-recall", "0.95")
     _one_error_line(failed, 5, "gate failed", "obstacle recall", "--min-recall 0.95")
     assert "obstacle" in failed.stdout  # the scores are printed before the gate fails
+
+
+def test_detections_from_a_pipe(paper_on_clip) -> None:
+    result = run_process("eval", "-", CLIP_RECORDS, "--min-recall", "0.99",
+                         input=paper_on_clip.read_text())
+    assert result.returncode == 0, result.stderr
+    assert "gate passed" in result.stderr
 
 
 def test_gates_pass_and_say_so(cli, paper_on_clip) -> None:

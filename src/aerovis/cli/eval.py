@@ -23,10 +23,11 @@ from aerovis.evaluation.summary import Summary, summarise
 
 def eval_command(
     detections: Path = typer.Argument(
-        ..., metavar="DETECTIONS", help="JSON lines written by `aerovis detect`."
+        ..., metavar="DETECTIONS",
+        help="JSON lines written by `aerovis detect`; `-` reads them from stdin."
     ),
     truth: Path | None = typer.Argument(
-        None, metavar="[TRUTH]",
+        None, metavar="TRUTH",
         help="Truth in the same record format (a reviewed golden output works too). Without "
         "it, eval only counts the detections.",
     ),

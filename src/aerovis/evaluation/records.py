@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -97,9 +98,10 @@ def read_records(path: Path, role: str) -> list[Record]:
     """Every frame record of a JSON-lines file; `role` (detections, truth) names it in errors.
 
     Raises InputError (exit 3) when the file cannot be read, RecordsError (exit 2) when a line
-    is malformed or a source's frame appears twice."""
+    is malformed or a source's frame appears twice. `-` reads standard input."""
     try:
-        text = path.read_text(encoding="utf-8-sig")
+        text = (sys.stdin.read() if str(path) == "-"
+                else path.read_text(encoding="utf-8-sig"))
     except FileNotFoundError:
         raise InputError(f"{role} file not found: {path}", "check the path") from None
     except IsADirectoryError:
