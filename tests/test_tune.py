@@ -227,3 +227,15 @@ def test_search_shows_a_progress_bar_on_a_terminal() -> None:
     assert stdout.startswith("start F1"), "the bar never touches stdout"
     screen = b"".join(chunks).decode(errors="replace")
     assert "tuning" in screen and "best F1" in screen and "/3" in screen
+
+
+def test_tuned_files_keep_keys_yaml_would_read_as_booleans(cli, tmp_path: Path) -> None:
+    """entry-points-paper says `on: edges`; the tuned copy must load and run the same."""
+    out = tmp_path / "tuned.yaml"
+    facades = SAMPLES / "facades"
+    result = cli("tune", facades / "plain-3m.jpg", facades / "brick-bare-3m.jpg", "--truth",
+                 TRUTH / "facades.jsonl", "-p", "entry-points-paper", "--evals", "3",
+                 "-o", out)
+    assert result.code == 0, result.stderr
+    assert cli("validate", out).code == 0
+    assert "on: edges" in out.read_text() or "'on': edges" in out.read_text()

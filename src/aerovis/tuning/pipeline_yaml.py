@@ -15,14 +15,16 @@ import yaml
 
 from aerovis.errors import InputError, PipelineError
 from aerovis.pipeline.loader import PipelineSpec, load_pipeline_text
+from aerovis.pipeline.located_yaml import parse_located
 
 #: A path into the pipeline mapping below `stages`: (stage index, field, index or key ...).
 ParamPath = tuple[int | str, ...]
 
 
 def read_raw(path: Path) -> dict[str, Any]:
-    """The pipeline file as plain data (it was validated by the loader already)."""
-    data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    """The pipeline file as plain data, parsed as the loader parses it (so `on: edges` stays
+    the key `on`, not YAML 1.1's True)."""
+    data = parse_located(path.read_text(encoding="utf-8"), str(path)).value
     if not isinstance(data, dict):
         raise PipelineError(f"{path}: a pipeline must be a mapping")
     return data
