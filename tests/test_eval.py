@@ -117,6 +117,11 @@ def test_entry_points_on_the_facades(cli, tmp_path: Path) -> None:
     labels = {row["label"]: row for row in scores["labels"]}
     assert set(labels) == {"window", "hole"}
     assert labels["window"]["recall"] >= 0.97 and labels["window"]["precision"] >= 0.97
+    windows = _scores(cli, det, TRUTH / "facades.jsonl", "--label", "window")
+    assert [row["label"] for row in windows["labels"]] == ["window"]
+    assert windows["all"]["truth"] == labels["window"]["truth"]
+    typo = cli("eval", det, TRUTH / "facades.jsonl", "--label", "windows")
+    assert "label 'windows' is in neither file (labels there: hole, window)" in typo.stderr
     no_area = cli("eval", det, TRUTH / "facades.jsonl", "--max-area-error", "0.05")
     _one_error_line(no_area, 5, "no matched detection has area_m2", "--calibration")
 

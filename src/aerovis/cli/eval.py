@@ -76,6 +76,11 @@ def eval_command(
         return
     expected = read_records(truth, "truth")
     report = evaluate(pair_frames(found, expected, subset=subset), mode, min_iou, labels)
+    present = {b.label for r in (*found, *expected) for b in r.boxes}
+    for label in dict.fromkeys(labels):
+        if label not in present:
+            Messages(quiet).warn(f"label {label!r} is in neither file (labels there: "
+                                 f"{', '.join(sorted(present)) or 'none'})")
     _print_report(report, as_json)
     check(report, gates)
     if gates.any():

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 from aerovis.evaluation.records import Record
@@ -29,7 +29,7 @@ class Summary:
     def to_json(self) -> dict[str, Any]:
         return {"frames": self.frames, "sources": self.sources,
                 "frames_with_detections": self.frames_with_detections,
-                "labels": [vars(c) | {} for c in self.labels]}
+                "labels": [asdict(c) for c in self.labels]}
 
 
 def summarise(records: Sequence[Record]) -> Summary:
