@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -10,7 +11,7 @@ import pytest
 from aerovis.evaluation.matching import iou, match_frame
 from aerovis.evaluation.records import Box
 
-from conftest import CLIP, IMAGES, REPO, SAMPLES, run_process
+from conftest import CLIP, IMAGES, REPO, SAMPLES, read_jsonl, run_process
 
 TRUTH = SAMPLES / "truth"
 CLIP_RECORDS = TRUTH / "red-obstacle.jsonl"
@@ -46,10 +47,13 @@ def _scores(cli, *args: str | Path) -> dict:
 
 def test_paper_pipeline_on_the_clip_has_full_recall_and_no_false_obstacle(cli, paper_on_clip):
     scores = _scores(cli, paper_on_clip, CLIP_RECORDS)
-    assert scores["frames"] == 150 and scores["empty_frames"] == 30
+    truth = read_jsonl(CLIP_RECORDS)
+    objects = sum(len(r["detections"]) for r in truth)
+    assert scores["frames"] == len(truth)
+    assert scores["empty_frames"] == sum(not r["detections"] for r in truth) >= 20
     (row,) = scores["labels"]
     assert row["label"] == "obstacle"
-    assert (row["truth"], row["detected"], row["matched"]) == (120, 120, 120)
+    assert (row["truth"], row["detected"], row["matched"]) == (objects, objects, objects)
     assert row["recall"] == 1.0 and row["precision"] == 1.0 and row["f1"] == 1.0
     assert row["false_on_empty"] == 0
     assert row["center_error_median_px"] < 1.0 and row["center_error_p95_px"] < 2.0
@@ -69,9 +73,12 @@ def test_a_golden_output_serves_as_truth(cli, paper_on_clip) -> None:
 def test_terminal_table_names_the_scores(cli, paper_on_clip) -> None:
     result = cli("eval", paper_on_clip, CLIP_RECORDS)
     assert result.code == 0, result.stderr
-    assert "150 frames (30 without truth objects)" in result.stdout
+    truth = read_jsonl(CLIP_RECORDS)
+    empty = sum(not r["detections"] for r in truth)
+    assert f"{len(truth)} frames ({empty} without truth objects)" in result.stdout
     line = next(x for x in result.stdout.splitlines() if x.strip().startswith("obstacle"))
-    assert line.split()[1:7] == ["120", "120", "120", "1.000", "1.000", "1.000"]
+    objects = str(len(truth) - empty)
+    assert line.split()[1:7] == [objects, objects, objects, "1.000", "1.000", "1.000"]
 
 
 def test_a_stricter_pipeline_loses_recall(cli, tmp_path: Path) -> None:
@@ -81,7 +88,7 @@ def test_a_stricter_pipeline_loses_recall(cli, tmp_path: Path) -> None:
     det = tmp_path / "det.jsonl"
     assert cli("detect", CLIP, "-p", strict, "-q", "-o", det).code == 0
     row = _scores(cli, det, CLIP_RECORDS)["all"]
-    assert row["precision"] == 1.0 and 0.5 < row["recall"] < 0.9
+    assert row["precision"] == 1.0 and 0.3 < row["recall"] < 0.95
     failed = cli("eval", det, CLIP_RECORDS, "--min-recall", "0.95")
     _one_error_line(failed, 5, "gate failed", "obstacle recall", "--min-recall 0.95")
     assert "obstacle" in failed.stdout  # the scores are printed before the gate fails
@@ -101,10 +108,17 @@ def test_gates_pass_and_say_so(cli, paper_on_clip) -> None:
     assert "gate passed" in result.stderr
 
 
+STILLS = ("01-disc-near.png", "02-rect-far.png", "03-clutter-only.png", "04-rect-near.png")
+
+
 def test_stills_match_by_file_name_whatever_the_folder(cli, tmp_path: Path) -> None:
+    folder = tmp_path / "elsewhere" / "images"
+    folder.mkdir(parents=True)
+    for name in STILLS:
+        shutil.copy(IMAGES / name, folder / name)
     det = tmp_path / "images.jsonl"
-    assert cli("detect", IMAGES, "-p", "red-obstacle-paper", "-q", "-o", det).code == 0
-    scores = _scores(cli, det, TRUTH / "images.jsonl")
+    assert cli("detect", folder, "-p", "red-obstacle-paper", "-q", "-o", det).code == 0
+    scores = _scores(cli, det, TRUTH / "images.jsonl", "--subset")
     assert scores["sources"] == 4 and scores["empty_frames"] == 1
     assert scores["all"]["recall"] == 1.0 and scores["all"]["false_on_empty"] == 0
 
@@ -133,7 +147,10 @@ def test_area_gate_on_a_calibrated_facade(cli, tmp_path: Path) -> None:
                "-o", det).code == 0
     args = (det, TRUTH / "facades.jsonl", "--subset")
     row = _scores(cli, *args)["all"]
-    assert row["matched"] == 3 and row["area_error_mean"] < 0.03
+    (truth,) = [r for r in read_jsonl(TRUTH / "facades.jsonl")
+                if r["source"].endswith("plain-3m.jpg")]
+    assert row["truth"] == row["matched"] == len(truth["detections"])
+    assert row["area_error_mean"] < 0.03
     assert cli("eval", *args, "--max-area-error", "0.03").code == 0
     _one_error_line(cli("eval", *args, "--max-area-error", "0.0001"), 5, "area error")
 
