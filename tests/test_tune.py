@@ -34,8 +34,8 @@ def _one_error_line(result, code: int, *words: str) -> None:
         assert word in lines[0], lines[0]
 
 
-def _scores(cli, detections: Path, truth: Path) -> dict:
-    result = cli("eval", detections, truth, "--json")
+def _scores(cli, detections: Path, truth: Path, *more: str) -> dict:
+    result = cli("eval", detections, truth, "--json", *more)
     assert result.code == 0, result.stderr
     return json.loads(result.stdout)["all"]
 
@@ -48,7 +48,8 @@ def _truth_box(name: str) -> str:
 # ------------------------------------------------------------------ --roi
 
 
-def test_a_wrong_mask_is_recovered_from_one_still(cli, tmp_path: Path) -> None:
+@pytest.mark.parametrize("name", ["04-rect-near.png", "01-disc-near.png", "02-rect-far.png"])
+def test_a_wrong_mask_is_recovered_from_one_still(cli, tmp_path: Path, name: str) -> None:
     """A pipeline looking for blue finds nothing; tuned on one still it finds the red
     obstacle, and the range holds on the clip and the other stills it never saw."""
     blue = tmp_path / "blue.yaml"
@@ -56,12 +57,12 @@ def test_a_wrong_mask_is_recovered_from_one_still(cli, tmp_path: Path) -> None:
                                      "[[100, 100, 20], [130, 255, 255]]")
     blue.write_text(text.replace("[[175, 100, 20], [179, 255, 255]]",
                                  "[[95, 100, 20], [99, 255, 255]]"))
-    still = IMAGES / "04-rect-near.png"
-    truth_box = tuple(int(v) for v in _truth_box("04-rect-near.png").split(","))
+    still = IMAGES / name
+    truth_box = tuple(int(v) for v in _truth_box(name).split(","))
     found = cli("detect", still, "-p", blue, "-q").records[0]["detections"]
     assert all(iou(tuple(d["bbox"]), truth_box) < 0.1 for d in found)  # blue clutter at most
     tuned = tmp_path / "tuned.yaml"
-    result = cli("tune", still, "--roi", _truth_box("04-rect-near.png"), "-p", blue,
+    result = cli("tune", still, "--roi", _truth_box(name), "-p", blue,
                  "--out", tuned)
     assert result.code == 0, result.stderr
     assert "pixel precision" in result.stdout and "IoU" in result.stdout
@@ -74,8 +75,10 @@ def test_a_wrong_mask_is_recovered_from_one_still(cli, tmp_path: Path) -> None:
     clip = _scores(cli, det, TRUTH / "red-obstacle.jsonl")
     assert clip["recall"] >= 0.95 and clip["false_on_empty"] == 0
     det_images = tmp_path / "images.jsonl"
-    assert cli("detect", IMAGES, "-p", tuned, "-q", "-o", det_images).code == 0
-    stills = _scores(cli, det_images, TRUTH / "images.jsonl")
+    stills = [IMAGES / n for n in ("01-disc-near.png", "02-rect-far.png", "03-clutter-only.png",
+                                   "04-rect-near.png")]
+    assert cli("detect", *stills, "-p", tuned, "-q", "-o", det_images).code == 0
+    stills = _scores(cli, det_images, TRUTH / "images.jsonl", "--subset")
     assert stills["recall"] == 1.0 and stills["precision"] == 1.0
 
 
