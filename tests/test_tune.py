@@ -75,9 +75,9 @@ def test_a_wrong_mask_is_recovered_from_one_still(cli, tmp_path: Path, name: str
     clip = _scores(cli, det, TRUTH / "red-obstacle.jsonl")
     assert clip["recall"] >= 0.95 and clip["false_on_empty"] == 0
     det_images = tmp_path / "images.jsonl"
-    stills = [IMAGES / n for n in ("01-disc-near.png", "02-rect-far.png", "03-clutter-only.png",
-                                   "04-rect-near.png")]
-    assert cli("detect", *stills, "-p", tuned, "-q", "-o", det_images).code == 0
+    files = [IMAGES / n for n in ("01-disc-near.png", "02-rect-far.png", "03-clutter-only.png",
+                                  "04-rect-near.png")]
+    assert cli("detect", *files, "-p", tuned, "-q", "-o", det_images).code == 0
     stills = _scores(cli, det_images, TRUTH / "images.jsonl", "--subset")
     assert stills["recall"] == 1.0 and stills["precision"] == 1.0
 
