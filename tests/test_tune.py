@@ -121,6 +121,18 @@ def test_mask_proposal_on_another_colour_holds_on_a_new_scene(cli, tmp_path: Pat
     assert all(abs(a - b) <= 3 for a, b in zip(found["bbox"], other_box, strict=True))
 
 
+def test_roi_on_a_video_frame(cli, tmp_path: Path) -> None:
+    row = next(r for r in read_jsonl(TRUTH / "red-obstacle.jsonl") if r["frame"] == 60)
+    (obstacle,) = row["detections"]
+    roi = ",".join(map(str, obstacle["bbox"]))
+    out = tmp_path / "from-video.yaml"
+    result = cli("tune", CLIP, "--frame", "60", "--roi", roi, "-p", PAPER, "-o", out)
+    assert result.code == 0, result.stderr
+    assert "--frame 60" in out.read_text()
+    assert "IoU" in result.stdout
+    _one_error_line(cli("tune", CLIP, "--frame", "5000", "--roi", roi), 3, "has no frame 5000")
+
+
 @pytest.mark.parametrize("roi, words", [
     ("1200,600,200,200", ("reaches outside the 1280x720 image",)),
     ("10,10,0,20", ("has zero size",)),

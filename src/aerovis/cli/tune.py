@@ -28,7 +28,8 @@ from aerovis.tuning.truth_fit import TruthScorer, TruthTuning, tune_on_truth
 def tune(
     inputs: list[str] = typer.Argument(
         ..., metavar="INPUT",
-        help="With --roi: one still image. With --truth: videos, images, folders or globs.",
+        help="With --roi: one still image (or a video and --frame). With --truth: videos, "
+        "images, folders or globs.",
     ),
     roi: str | None = typer.Option(
         None, "--roi", help="X,Y,W,H box around the object in the image: propose mask ranges."
@@ -41,6 +42,9 @@ def tune(
     ),
     out: Path | None = typer.Option(None, "--out", "-o", help="Write the tuned pipeline here."),
     label: str = typer.Option("obstacle", "--label", help="--roi: label of the detections."),
+    frame: int = typer.Option(
+        0, "--frame", min=0, help="--roi on a video: the frame the box was drawn on."
+    ),
     params: list[str] = typer.Option(
         [], "--param", help="--truth: a parameter (or all under a path) to search, e.g. "
         "enclosing_circle.min_radius_px; repeatable [default: mask and size parameters].",
@@ -72,7 +76,7 @@ def tune(
     if roi is not None:
         if len(inputs) != 1:
             raise UsageError("--roi takes one image", "give the still the box was drawn on")
-        result = tune_still(Path(inputs[0]), Roi.parse(roi), spec, label)
+        result = tune_still(Path(inputs[0]), Roi.parse(roi), spec, label, frame)
         if out is not None:
             write_pipeline(result.pipeline_text, out, _base_dir(spec))
         _print_still(result, out, label)

@@ -10,7 +10,9 @@ from aerovis.evaluation.matching import iou
 from aerovis.frame import Detection, Frame
 from aerovis.pipeline.loader import PipelineSpec
 from aerovis.pipeline.runtime import PipelineRunner
+from aerovis.sources.base import FrameSelection
 from aerovis.sources.images import read_image
+from aerovis.sources.video import VideoSource, is_video_path
 from aerovis.tuning.mask_ranges import MaskProposal, propose_mask
 from aerovis.tuning.pipeline_yaml import dump, read_raw, stage_params, validate_text
 from aerovis.tuning.roi import Roi
@@ -27,10 +29,16 @@ class StillTuning:
     best: tuple[Detection, float] | None
 
 
-def load_still(path: Path) -> Frame:
-    """The image as a frame; InputError (exit 3) when it cannot be read."""
+def load_still(path: Path, frame_index: int = 0) -> Frame:
+    """The image, or frame `frame_index` of a video, as a frame; InputError (exit 3) when it
+    cannot be read."""
     if not path.is_file():
         raise InputError(f"no such image: {path}", "check the path")
+    if is_video_path(path):
+        selection = FrameSelection(start=frame_index, max_frames=1)
+        for frame in VideoSource(path, selection):
+            return frame
+        raise InputError(f"{path} has no frame {frame_index}", "give a smaller --frame")
     image = read_image(path)
     if image is None:
         raise InputError(f"cannot decode {path} as an image",
@@ -47,9 +55,10 @@ def _mask_stage(spec: PipelineSpec) -> int:
         "give --pipeline red-obstacle-paper, or a pipeline of yours with an hsv_mask stage")
 
 
-def tune_still(image_path: Path, roi: Roi, spec: PipelineSpec, label: str) -> StillTuning:
+def tune_still(image_path: Path, roi: Roi, spec: PipelineSpec, label: str,
+               frame_index: int = 0) -> StillTuning:
     """Propose ranges on the still, write them (and `label`) into a copy of `spec`, run it."""
-    frame = load_still(image_path)
+    frame = load_still(image_path, frame_index)
     height, width = frame.image.shape[:2]
     roi.check_inside(width, height)
     mask_index = _mask_stage(spec)
@@ -61,7 +70,8 @@ def tune_still(image_path: Path, roi: Roi, spec: PipelineSpec, label: str) -> St
         if stage.name == "emit":
             stage_params(raw, index)["label"] = label
     raw["name"] = f"{spec.name}-tuned"
-    header = (f"aerovis tune {image_path} --roi {roi}: {spec.name} with mask ranges from the "
+    at = f" --frame {frame_index}" if is_video_path(image_path) else ""
+    header = (f"aerovis tune {image_path}{at} --roi {roi}: {spec.name} with mask ranges from the "
               f"marked object\n(pixel precision {proposal.precision:.3f}, recall "
               f"{proposal.recall:.3f} on that image)")
     text = dump(raw, header)
