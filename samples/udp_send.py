@@ -53,7 +53,8 @@ def read_mark(image: np.ndarray) -> int:
     return number
 
 
-def _open_output(url: str, stream_format: str, fps: int, size: tuple[int, int]):
+def _open_output(url: str, stream_format: str, fps: int, size: tuple[int, int],
+                 keyframe_every: int):
     muxer_options = {"flush_packets": "1", "max_delay": "0"} if stream_format == "mpegts" else {}
     packet = 1316 if stream_format == "mpegts" else 1400
     container = av.open(f"{url}?pkt_size={packet}", mode="w", format=stream_format,
@@ -61,7 +62,9 @@ def _open_output(url: str, stream_format: str, fps: int, size: tuple[int, int]):
     stream = container.add_stream(
         "libx264", rate=fps,
         options={"preset": "ultrafast", "tune": "zerolatency", "bframes": "0",
-                 "g": str(fps), "repeat-headers": "1"},
+                 "g": str(keyframe_every), "repeat-headers": "1",
+                 # keyframes exactly every `keyframe_every` frames, none at scene cuts
+                 "x264-params": "scenecut=0"},
     )
     stream.width, stream.height, stream.pix_fmt = size[0], size[1], "yuv420p"
     return container, stream
@@ -70,13 +73,16 @@ def _open_output(url: str, stream_format: str, fps: int, size: tuple[int, int]):
 def send(
     frames: list[np.ndarray], url: str, stream_format: str = "mpegts", fps: int = 30,
     count: int | None = None, mark: bool = False, resize_at: int | None = None,
+    keyframe_every: int | None = None,
 ) -> list[tuple[int, float]]:
     """Send `count` frames (cycling through `frames`) in real time; (number, time.time()) of
     each frame once it was handed to the socket. From `resize_at` on, frames are sent at half
-    size through a new encoder, as a sender that changes resolution does."""
+    size through a new encoder, as a sender that changes resolution does. `keyframe_every`
+    is the keyframe interval in frames (default: one a second)."""
     count = len(frames) if count is None else count
+    keyframe_every = keyframe_every or fps
     height, width = frames[0].shape[:2]
-    container, stream = _open_output(url, stream_format, fps, (width, height))
+    container, stream = _open_output(url, stream_format, fps, (width, height), keyframe_every)
     sent: list[tuple[int, float]] = []
     started = time.perf_counter()
     try:
@@ -85,7 +91,8 @@ def send(
                 _flush(container, stream)
                 container.close()
                 width, height = width // 2, height // 2
-                container, stream = _open_output(url, stream_format, fps, (width, height))
+                container, stream = _open_output(url, stream_format, fps, (width, height),
+                                                 keyframe_every)
             picture = image.copy() if (width, height) == image.shape[1::-1] else \
                 cv2.resize(image, (width, height), interpolation=cv2.INTER_AREA)
             if mark:
@@ -122,8 +129,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fps", type=int, default=30)
     parser.add_argument("--frames", type=int, default=None, help="default: the video once")
     parser.add_argument("--mark", action="store_true", help="draw frame numbers")
+    parser.add_argument("--keyframe-every", type=int, default=None, metavar="N",
+                        help="keyframe interval in frames (default: --fps, one a second)")
     args = parser.parse_args(argv)
-    sent = send(read_frames(args.video), args.url, args.format, args.fps, args.frames, args.mark)
+    sent = send(read_frames(args.video), args.url, args.format, args.fps, args.frames, args.mark,
+                keyframe_every=args.keyframe_every)
     print(f"sent {len(sent)} frames to {args.url} as {args.format}")
     return 0
 

@@ -35,6 +35,39 @@ def _start_aerovis(*args: str) -> subprocess.Popen[str]:
     )
 
 
+class _Listener:
+    """`aerovis detect udp://...` in a process, with stderr read as it comes, so that a test
+    can send once aerovis says it is waiting (Python's start-up takes a while on a busy
+    machine, and datagrams sent before it listens are gone)."""
+
+    def __init__(self, *args: str) -> None:
+        self.process = _start_aerovis(*args)
+        self.stderr_lines: list[str] = []
+        self._waiting = threading.Event()
+        self._drain = threading.Thread(target=self._read_stderr, daemon=True)
+        self._drain.start()
+
+    def _read_stderr(self) -> None:
+        assert self.process.stderr is not None
+        for line in self.process.stderr:
+            self.stderr_lines.append(line)
+            if "waiting for udp://" in line:
+                self._waiting.set()
+        self._waiting.set()  # ended without waiting: let the test see why
+
+    def wait_until_listening(self) -> None:
+        assert self._waiting.wait(timeout=60)
+        time.sleep(0.2)  # the status line comes just before FFmpeg binds the port
+
+    def finish(self) -> tuple[int, list[dict], str]:
+        assert self.process.stdout is not None
+        stdout = self.process.stdout.read()
+        self.process.wait(timeout=90)
+        self._drain.join(timeout=10)
+        return (self.process.returncode, [json.loads(line) for line in stdout.splitlines()],
+                "".join(self.stderr_lines))
+
+
 def _send_later(url: str, delay: float = 0.7, **kwargs) -> threading.Thread:
     def run() -> None:
         time.sleep(delay)
@@ -46,12 +79,12 @@ def _send_later(url: str, delay: float = 0.7, **kwargs) -> threading.Thread:
 
 
 def _run_stream(port: int, *args: str, send_port: int | None = None, **send_kwargs):
-    process = _start_aerovis(f"udp://127.0.0.1:{port}", "--timeout", "2", *args)
-    sender = _send_later(f"udp://127.0.0.1:{send_port or port}", **send_kwargs)
-    stdout, stderr = process.communicate(timeout=90)
+    listener = _Listener(f"udp://127.0.0.1:{port}", "--timeout", "2", *args)
+    listener.wait_until_listening()
+    sender = _send_later(f"udp://127.0.0.1:{send_port or port}", delay=0.0, **send_kwargs)
+    result = listener.finish()
     sender.join(timeout=30)
-    records = [json.loads(line) for line in stdout.splitlines()]
-    return process.returncode, records, stderr
+    return result
 
 
 @pytest.fixture(scope="module")
@@ -80,21 +113,51 @@ def _agreement(records: list[dict], file_records: list[dict]) -> float:
     return best
 
 
+@pytest.mark.parametrize("keyframe_every", [30, 100_000], ids=["keyframe-each-second",
+                                                          "one-keyframe"])
 @pytest.mark.parametrize("stream_format", ["mpegts", "h264"])
-def test_stream_detections_match_the_file(stream_format: str, file_records) -> None:
+def test_every_frame_of_a_stream_becomes_a_record_from_the_first_keyframe(
+    stream_format: str, keyframe_every: int, file_records,
+) -> None:
+    """3 s of video sent after aerovis listens: the first frame (the only keyframe, in the
+    second case) is the first record, and at least 88 of the 90 frames arrive."""
     port = free_udp_port()
     code, records, stderr = _run_stream(port, "--live", "every", "--format", stream_format,
-                                        stream_format=stream_format)
-    assert code == 4, stderr  # the sender stopped: lost after the timeout
-    assert "receiving 1280x720 video" in stderr and "was lost" in stderr
+                                        stream_format=stream_format, count=90,
+                                        keyframe_every=keyframe_every)
+    assert code == 4, stderr  # the sender stopped: UDP cannot tell that from a lost link
+    assert "receiving 1280x720 video" in stderr and "was lost or ended" in stderr
     assert "Traceback" not in stderr
-    assert len(records) >= 90, stderr  # probing skips the first half second or so
+    assert len(records) >= 88, stderr
+    assert f"aerovis: {len(records)} frames, " in stderr
     assert all(r["dropped"] == 0 for r in records)
     assert [r["frame"] for r in records] == list(range(len(records)))
+    if stream_format == "mpegts":
+        assert records[0]["t"] == 0.0  # the sender's first frame
     validator = jsonschema.Draft202012Validator(load_schema())
     for record in records:
         validator.validate(record)
-    assert _agreement(records, file_records) >= 0.95
+    # MPEG-TS frames carry the sender's clock; raw H.264 has none, so count from the first.
+    in_file = [round(r["t"] * 30) if stream_format == "mpegts" else i
+               for i, r in enumerate(records)]
+    same = sum(_same(r["detections"], file_records[i]["detections"])
+               for r, i in zip(records, in_file, strict=True))
+    assert same / len(records) >= 0.95, "records line up with the clip from its first frame"
+
+
+def test_a_stream_joined_mid_way_counts_the_frames_before_its_first_keyframe() -> None:
+    port, relay_port = free_udp_port(), free_udp_port()
+    relay = Relay(relay_port, port, drop=0.0, skip_first_s=0.5)  # joins about frame 15
+    try:
+        code, records, stderr = _run_stream(port, "--live", "every", "--format", "mpegts",
+                                            send_port=relay_port, stream_format="mpegts",
+                                            count=60)
+    finally:
+        relay.close()
+    assert code == 4, stderr
+    assert records and records[0]["t"] == 1.0, "the first record is the second keyframe"
+    assert len(records) >= 28
+    assert "frame(s) that arrived before the first keyframe (joined mid-stream)" in stderr
 
 
 def test_latest_policy_counts_skipped_frames() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import random
 import socket
 import threading
+import time
 
 
 def free_udp_port() -> int:
@@ -15,9 +16,12 @@ def free_udp_port() -> int:
 
 
 class Relay:
-    """Forwards datagrams from one loopback port to another, dropping a share of them."""
+    """Forwards datagrams from one loopback port to another, dropping a share of them, and
+    all of those in the first `skip_first_s` seconds after the first one (a receiver that
+    joins a stream mid-way)."""
 
-    def __init__(self, listen_port: int, target_port: int, drop: float, seed: int = 7) -> None:
+    def __init__(self, listen_port: int, target_port: int, drop: float, seed: int = 7,
+                 skip_first_s: float = 0.0) -> None:
         self._in = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._in.bind(("127.0.0.1", listen_port))
         self._in.settimeout(0.2)
@@ -25,6 +29,8 @@ class Relay:
         self._target = ("127.0.0.1", target_port)
         self._drop = drop
         self._random = random.Random(seed)
+        self._skip_first_s = skip_first_s
+        self._first_at: float | None = None
         self._stop = threading.Event()
         self.forwarded = self.dropped = 0
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -36,7 +42,9 @@ class Relay:
                 data = self._in.recv(65536)
             except TimeoutError:
                 continue
-            if self._random.random() < self._drop:
+            now = time.monotonic()
+            self._first_at = self._first_at or now
+            if now - self._first_at < self._skip_first_s or self._random.random() < self._drop:
                 self.dropped += 1
                 continue
             self._out.sendto(data, self._target)

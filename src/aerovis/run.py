@@ -2,6 +2,9 @@
 
 Decoding runs a few frames ahead on a reader thread; a source that breaks mid-way (a
 truncated video) ends with a warning and the next source goes on, and the run reports it.
+A live stream that goes quiet ends the same way: UDP carries no end of stream, so a sender
+that stopped and a lost link look alike, and the run reports the loss (exit 4) after its
+summary; `--max-frames` is how a run on a finite stream ends normally.
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from aerovis.errors import InputError
+from aerovis.errors import InputError, StreamError
 from aerovis.frame import frame_record
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.sources.base import Source
@@ -49,6 +52,7 @@ class RunStats:
     detections: int = 0
     seconds: float = 0.0
     read_failures: list[str] = field(default_factory=list)
+    streams_lost: list[str] = field(default_factory=list)
     interrupted: bool = False
 
 
@@ -97,13 +101,25 @@ def run_detect(
         except InputError as error:
             stats.read_failures.append(error.one_line())
             fail(error.one_line())
+        except StreamError as error:
+            stats.streams_lost.append(error.one_line())
+            fail(error.one_line())
         finally:
             reader.close()  # type: ignore[union-attr]
-            broken = getattr(source, "broken_frames", 0)
-            if broken:
-                warn(f"{source.name}: skipped {broken} broken frame(s) (lost or damaged packets)")
+            _report_stream_losses(source, warn)
         if stop_requested():  # Ctrl-C: stop after the frame in hand, lines complete
             stats.interrupted = True
             break
     stats.seconds = time.perf_counter() - started
     return stats
+
+
+def _report_stream_losses(source: Source, warn: Callable[[str], None]) -> None:
+    """Frames a live stream lost: before its first keyframe, or to lost or damaged packets."""
+    early = getattr(source, "before_keyframe", 0)
+    if early:
+        warn(f"{source.name}: skipped {early} frame(s) that arrived before the first keyframe "
+             "(joined mid-stream)")
+    broken = getattr(source, "broken_frames", 0)
+    if broken:
+        warn(f"{source.name}: skipped {broken} broken frame(s) (lost or damaged packets)")

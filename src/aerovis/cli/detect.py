@@ -179,6 +179,8 @@ def _summarise(stats: RunStats, messages: Messages) -> None:
 def _exit_code(stats: RunStats) -> int:
     if stats.interrupted:
         return ExitCode.INTERRUPTED
+    if stats.streams_lost:
+        return ExitCode.STREAM
     if stats.read_failures:
         return ExitCode.INPUT
     return ExitCode.OK

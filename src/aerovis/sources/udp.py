@@ -7,6 +7,11 @@ low-delay flags add no frames of latency. PyAV rather than OpenCV's FFmpeg backe
 aerovis needs the decoder's options (OpenCV passes its options to the demuxer only), the
 decoder's errors (to count broken frames), read timeouts and the input format.
 
+Probing keeps what it reads: FFmpeg's `nobuffer` flag would throw away the packets read
+while it works out the stream's format, which is the whole first GOP (a second of video, or
+all of it for a stream whose only keyframe comes first). Probing little (a few frames) keeps
+the first frame's delay short; after it the latency is the decoder's alone.
+
 Policies: `latest` hands the pipeline the newest frame and counts the ones it skipped;
 `every` hands over every frame through a bounded queue.
 """
@@ -37,6 +42,12 @@ FORMATS: tuple[str, ...] = ("auto", "h264", "mpegts")
 EVERY_QUEUE_FRAMES = 64
 #: FFmpeg's UDP receive FIFO, in 188-byte packets: about 2.5 MB, room for bursts only.
 _FIFO_PACKETS = 13000
+#: Demuxer options: low delay, and a short probe whose packets are kept (no `nobuffer`).
+#: 32 kB and 0.1 s are a few frames of a drone's stream: enough for the codec's parameters
+#: from the SPS, little enough that the first frame comes out about 0.1 s late.
+DEMUXER_OPTIONS: dict[str, str] = {"flags": "low_delay", "probesize": "32768",
+                                   "analyzeduration": "100000"}
+_BYTES_READ = re.compile(r"Statistics: (\d+) bytes read")
 
 _URL = re.compile(r"udp://(?P<host>@|\[[0-9A-Fa-f:.]+\]|[^:/?#@\[\]]*):(?P<port>\d{1,5})/?")
 
@@ -122,6 +133,8 @@ class UdpSource:
         self.status = status
         self.selection = selection or FrameSelection()
         self.broken_frames = 0
+        #: Frames that arrived before the first keyframe (a stream joined mid-way).
+        self.before_keyframe = 0
         self.should_stop: Callable[[], bool] = lambda: False
         check_port_free(self.address)
 
@@ -235,7 +248,8 @@ class _Reader:
             if self._stop.is_set():
                 return
             if attempts_left <= 0:
-                what = "was lost" if ever_received else "never started"
+                # UDP has no end of stream: a sender that stopped looks like a lost link.
+                what = "was lost or ended" if ever_received else "never started"
                 self._fail(StreamError(
                     f"{source.name}: the stream {what} (no video for {source.timeout_s:g} s)",
                     "check the sender and the port; --reconnect N retries, --timeout S waits "
@@ -258,26 +272,25 @@ class _Reader:
         container = None
         while container is None:
             try:
-                container = av.open(
+                container, arrived = _open_counting_bytes(
                     source.address.ffmpeg_url(),
-                    format=None if source.stream_format == "auto" else source.stream_format,
-                    options={"fflags": "nobuffer", "flags": "low_delay",
-                             "probesize": "1000000", "analyzeduration": "500000"},
-                    timeout=(timeout, timeout),
+                    None if source.stream_format == "auto" else source.stream_format,
+                    timeout,
                 )
-            except av.error.ExitError:
-                return False  # nothing arrived within the timeout
             except av.error.InvalidDataError:
                 # What arrived so far is no video FFmpeg can read (garbage, or a stream
                 # joined mid-way); keep listening until the deadline.
                 if time.monotonic() >= deadline or self._stop.is_set():
-                    raise StreamError(
-                        f"{source.name}: what arrives is not a video stream FFmpeg can decode",
-                        "check the sender's format (--format h264 or mpegts)",
-                    ) from None
+                    raise self._not_video() from None
+                continue
             except OSError as error:
                 raise InputError(f"cannot listen on {source.name}: {error.strerror}") from None
+            if container is None:  # the timeout passed with the demuxer still looking
+                if arrived and not self._stop.is_set():
+                    raise self._not_video(arrived)
+                return False
         received = False
+        undecodable = 0  # packets that gave no picture before this connection's first one
         try:
             if not container.streams.video:
                 raise StreamError(f"{source.name}: the stream carries no video track",
@@ -293,13 +306,15 @@ class _Reader:
                 try:
                     decoded = packet.decode()
                 except av.error.InvalidDataError:
-                    source.broken_frames += 1
+                    undecodable += not received
+                    source.broken_frames += received
                     continue
                 for picture in decoded:
                     if packet.is_corrupt or picture.is_corrupt:
                         # Lost datagrams: the demuxer saw a gap, or the decoder concealed
                         # missing slices. Such a frame would show half an obstacle.
-                        source.broken_frames += 1
+                        undecodable += not received
+                        source.broken_frames += received
                         continue
                     image: np.ndarray = picture.to_ndarray(format="bgr24")
                     this_size = (picture.width, picture.height)
@@ -322,7 +337,42 @@ class _Reader:
             source.broken_frames += 1
         finally:
             container.close()
+            if received:
+                source.before_keyframe += undecodable
+        if undecodable and not received and not self._stop.is_set():
+            raise self._not_video()
         return received
+
+    def _not_video(self, arrived: int = 0) -> StreamError:
+        amount = f" ({arrived} bytes in {self.source.timeout_s:g} s)" if arrived else ""
+        return StreamError(
+            f"{self.source.name}: data arrives{amount} but it is not video FFmpeg can decode",
+            "check what the sender sends and its format (--format h264 or mpegts)",
+        )
+
+
+def _open_counting_bytes(url: str, stream_format: str | None, timeout_s: float):
+    """`av.open` the stream; (container, 0) once it is recognised, or (None, bytes that
+    arrived) when the timeout passed first. FFmpeg reports how much it read only in a log
+    line when it closes its input, so the open runs with that line captured on this thread."""
+    import av
+    import av.logging
+
+    previous = av.logging.get_level()
+    av.logging.set_level(av.logging.VERBOSE)
+    try:
+        with av.logging.Capture(True) as logs:
+            try:
+                container = av.open(url, format=stream_format, options=dict(DEMUXER_OPTIONS),
+                                    timeout=(timeout_s, timeout_s))
+            except av.error.ExitError:
+                container = None
+    finally:
+        av.logging.set_level(previous)
+    if container is not None:
+        return container, 0
+    arrived = [int(m[1]) for _, _, text in logs if (m := _BYTES_READ.search(text))]
+    return None, sum(arrived)
 
 
 def _put_unless_stopped(target: queue.Queue, item: object, stop: threading.Event) -> None:
