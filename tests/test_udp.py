@@ -199,9 +199,11 @@ def test_no_sender_exits_4_after_the_timeout() -> None:
     assert time.monotonic() - started < 20
 
 
-def test_garbage_datagrams_exit_4_with_one_clear_line() -> None:
+@pytest.mark.parametrize("stream_format", ["auto", "mpegts", "h264"])
+def test_garbage_datagrams_are_named_as_not_video(stream_format: str) -> None:
     port = free_udp_port()
-    process = _start_aerovis(f"udp://127.0.0.1:{port}", "--timeout", "2")
+    process = _start_aerovis(f"udp://127.0.0.1:{port}", "--timeout", "2",
+                             "--format", stream_format)
     noise = np.random.default_rng(3)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         deadline = time.monotonic() + 4
@@ -213,7 +215,9 @@ def test_garbage_datagrams_exit_4_with_one_clear_line() -> None:
     assert process.returncode == 4, stderr
     assert stdout == ""
     assert "Traceback" not in stderr
-    assert stderr.strip().splitlines()[-1].startswith("aerovis: error: ")
+    last = stderr.strip().splitlines()[-1]
+    assert last.startswith("aerovis: error: ") and "never started" not in last
+    assert "data arrives" in last and "is not video" in last
 
 
 def test_a_resolution_change_mid_stream_is_followed() -> None:
@@ -326,3 +330,23 @@ def test_max_frames_ends_a_live_run_normally() -> None:
     assert len(records) == 5
     frames = [r["frame"] for r in records]
     assert frames[0] >= 3 and all(b - a == 2 for a, b in itertools.pairwise(frames))
+
+
+def test_a_finite_stream_read_to_its_last_frame_with_max_frames_exits_0() -> None:
+    port = free_udp_port()
+    code, records, stderr = _run_stream(port, "--live", "every", "--max-frames", "60",
+                                        stream_format="mpegts", count=60)
+    assert code == 0, stderr
+    assert len(records) == 60 and records[0]["t"] == 0.0
+    assert "aerovis: 60 frames, " in stderr and "error" not in stderr
+
+
+def test_a_stream_lost_before_max_frames_exits_4_after_its_summary() -> None:
+    port = free_udp_port()
+    code, records, stderr = _run_stream(port, "--live", "every", "--max-frames", "100",
+                                        stream_format="h264", count=45)
+    assert code == 4, stderr
+    assert 43 <= len(records) <= 45
+    lines = stderr.strip().splitlines()
+    assert any("was lost or ended" in line for line in lines)
+    assert lines[-1].startswith(f"aerovis: {len(records)} frames, ")

@@ -168,6 +168,8 @@ def _distance_source(
 
 
 def _summarise(stats: RunStats, messages: Messages) -> None:
+    if stats.streams_lost and not stats.frames:
+        return  # a stream that never gave a frame: its error line says all there is
     rate = stats.frames / stats.seconds if stats.seconds > 0 else 0.0
     messages.info(
         f"{stats.frames} frames, {stats.frames_with_detections} with detections "
