@@ -14,6 +14,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pytest
 
 from conftest import CLIP, run_process
 
@@ -35,35 +36,49 @@ def test_head_closing_the_pipe_ends_quietly() -> None:
     assert "Traceback" not in result.stderr and "Broken pipe" not in result.stderr
 
 
-def test_ctrl_c_leaves_only_complete_lines_and_exits_130(tmp_path: Path) -> None:
-    folder = tmp_path / "many"
-    folder.mkdir()
+@pytest.fixture(scope="module")
+def many_frames(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """400 frames as PNGs: a run long enough to be stopped mid-way."""
+    folder = tmp_path_factory.mktemp("many")
     image = np.full((720, 1280, 3), 90, np.uint8)
     cv2.circle(image, (640, 360), 80, (20, 20, 220), -1)
     for i in range(400):
         cv2.imwrite(str(folder / f"{i:04d}.png"), image, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    return folder
+
+
+@pytest.mark.parametrize(
+    ("signum", "code", "said"),
+    [(signal.SIGINT, 130, "(interrupted)"), (signal.SIGTERM, 143, "(terminated by SIGTERM)")],
+    ids=["ctrl-c", "sigterm"],
+)
+def test_a_stop_signal_leaves_only_complete_lines_and_the_summary(
+    many_frames: Path, signum: int, code: int, said: str,
+) -> None:
     process = subprocess.Popen(
-        [sys.executable, "-m", "aerovis", "detect", str(folder)],
+        [sys.executable, "-m", "aerovis", "detect", str(many_frames)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "NO_COLOR": "1"},
     )
     assert process.stdout is not None
     first = process.stdout.readline()
     time.sleep(0.2)
-    process.send_signal(signal.SIGINT)
+    process.send_signal(signum)
     # Read through the same buffered file as readline() above (communicate() would read the
     # raw pipe and skip what that buffer already holds); stderr is a few lines at most.
     assert process.stderr is not None
     rest = process.stdout.read()
     stderr = process.stderr.read()
     process.wait(timeout=60)
-    assert process.returncode == 130, stderr
+    assert process.returncode == code, stderr
     lines = [first, *rest.splitlines(keepends=True)]
     assert all(line.endswith("\n") for line in lines)
     records = [json.loads(line) for line in lines]
     assert 1 <= len(records) < 400
     assert [r["frame"] for r in records] == list(range(len(records)))
-    assert "interrupted" in stderr and "Traceback" not in stderr
+    summary = stderr.strip().splitlines()[-1]
+    assert summary.startswith(f"aerovis: {len(records)} frames, ") and summary.endswith(said)
+    assert "Traceback" not in stderr
 
 
 def test_progress_bar_shows_on_a_terminal_only() -> None:

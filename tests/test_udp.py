@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -350,3 +351,23 @@ def test_a_stream_lost_before_max_frames_exits_4_after_its_summary() -> None:
     lines = stderr.strip().splitlines()
     assert any("was lost or ended" in line for line in lines)
     assert lines[-1].startswith(f"aerovis: {len(records)} frames, ")
+
+
+def test_sigterm_while_receiving_stops_after_the_frame_in_hand() -> None:
+    port = free_udp_port()
+    listener = _Listener(f"udp://127.0.0.1:{port}", "--timeout", "5", "--live", "every")
+    listener.wait_until_listening()
+    sender = _send_later(f"udp://127.0.0.1:{port}", delay=0.0, stream_format="mpegts",
+                         count=150)
+    deadline = time.monotonic() + 30
+    while not any("receiving" in line for line in listener.stderr_lines):
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    time.sleep(0.5)
+    listener.process.send_signal(signal.SIGTERM)
+    code, records, stderr = listener.finish()
+    sender.join(timeout=30)
+    assert code == 143, stderr
+    assert 1 <= len(records) < 150
+    assert stderr.strip().splitlines()[-1].endswith("(terminated by SIGTERM)")
+    assert "Traceback" not in stderr

@@ -18,6 +18,7 @@ class ExitCode(IntEnum):
     INPUT = 3
     STREAM = 4
     INTERRUPTED = 130
+    TERMINATED = 143  # 128 + SIGTERM, the shell's convention for a terminated process
 
 
 class AerovisError(Exception):

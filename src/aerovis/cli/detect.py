@@ -33,27 +33,37 @@ from aerovis.sources.udp import POLICIES
 
 
 class _StopFlag:
-    """First Ctrl-C asks the loop to stop after the current frame; a second one aborts."""
+    """Ctrl-C (SIGINT) or SIGTERM (`timeout`, systemd, docker, CI runners) asks the loop to
+    stop after the frame in hand; a second signal aborts at once."""
 
     def __init__(self) -> None:
-        self.requested = False
+        self.signal: int | None = None
 
     def __call__(self) -> bool:
-        return self.requested
+        return self.signal is not None
 
     def handle(self, signum: int, frame: FrameType | None) -> None:
-        if self.requested:
+        if self.signal is not None:
             raise KeyboardInterrupt
-        self.requested = True
+        self.signal = signum
+
+    def exit_code(self) -> ExitCode:
+        """130 after Ctrl-C, 143 after SIGTERM: 128 + the signal, as shells report it."""
+        return ExitCode.TERMINATED if self.signal == signal.SIGTERM else ExitCode.INTERRUPTED
+
+    def describe(self) -> str:
+        return "terminated by SIGTERM" if self.signal == signal.SIGTERM else "interrupted"
 
 
 @contextmanager
-def _sigint_to(flag: _StopFlag) -> Iterator[None]:
-    previous = signal.signal(signal.SIGINT, flag.handle)
+def _stop_on_signals(flag: _StopFlag) -> Iterator[None]:
+    stopping = (signal.SIGINT, signal.SIGTERM)
+    previous = {signum: signal.signal(signum, flag.handle) for signum in stopping}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def detect(
@@ -110,7 +120,9 @@ def detect(
 
     Every processed frame gives a record, with an empty `detections` list where nothing was
     found. Exit 0 when all inputs were read, 3 when one could not be (the records of the
-    others, and of the frames before the break, are complete), 130 when interrupted.
+    others, and of the frames before the break, are complete), 4 when a live stream was lost
+    (or ended: UDP cannot tell) before --max-frames, 130 after Ctrl-C and 143 after SIGTERM
+    (the frame in hand is finished and the summary printed).
     """
     messages = Messages(quiet=quiet)
     distance_of = _distance_source(distance, distance_log, distance_tolerance)
@@ -130,7 +142,7 @@ def detect(
     stop = _StopFlag()
     bar = FrameProgress(messages.console) if messages.wants_progress() else None
     try:
-        with _sigint_to(stop), bar or nullcontext():
+        with _stop_on_signals(stop), bar or nullcontext():
             stats = run_detect(runner, sources, sinks, progress=bar, warn=messages.warn,
                                stop_requested=stop, fail=error)
     except BrokenPipeError:
@@ -144,8 +156,8 @@ def detect(
         print(profile_table(runner.timings, stats.frames, stats.seconds), file=sys.stderr)
     for warning, frames in runner.warnings.items():
         messages.warn(f"{frames} frame(s): {warning}")
-    _summarise(stats, messages)
-    raise typer.Exit(_exit_code(stats))
+    _summarise(stats, messages, stop)
+    raise typer.Exit(_exit_code(stats, stop))
 
 
 def _open_sinks(outs: list[str], messages: Messages) -> list[JsonlSink | UdpSink]:
@@ -167,20 +179,20 @@ def _distance_source(
     return None
 
 
-def _summarise(stats: RunStats, messages: Messages) -> None:
+def _summarise(stats: RunStats, messages: Messages, stop: _StopFlag) -> None:
     if stats.streams_lost and not stats.frames:
         return  # a stream that never gave a frame: its error line says all there is
     rate = stats.frames / stats.seconds if stats.seconds > 0 else 0.0
     messages.info(
         f"{stats.frames} frames, {stats.frames_with_detections} with detections "
         f"({stats.detections} in all), {stats.seconds:.2f} s, {rate:.1f} frames/s"
-        + (" (interrupted)" if stats.interrupted else "")
+        + (f" ({stop.describe()})" if stats.interrupted else "")
     )
 
 
-def _exit_code(stats: RunStats) -> int:
+def _exit_code(stats: RunStats, stop: _StopFlag) -> int:
     if stats.interrupted:
-        return ExitCode.INTERRUPTED
+        return stop.exit_code()
     if stats.streams_lost:
         return ExitCode.STREAM
     if stats.read_failures:

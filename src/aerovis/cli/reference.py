@@ -16,7 +16,7 @@ HEADER = """# aerovis command-line reference
 Generated from `--help` by `python -m aerovis.cli.reference > cli/reference.md`; do not edit by
 hand (a test compares it with the code). Exit codes: 0 done, 1 internal error, 2 usage, pipeline
 or calibration file invalid, 3 an input could not be opened or read, 4 a live stream timed out or
-was lost, 130 interrupted.
+was lost, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
 """
 
 
