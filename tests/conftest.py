@@ -24,6 +24,10 @@ IMAGES = SAMPLES / "images"
 IMAGES_TRUTH = SAMPLES / "images.truth.jsonl"
 PIPELINES = REPO / "pipelines"
 
+# A busy machine can stretch a test's run past the 10 s between plain progress lines, which
+# would add lines to the stderr that tests check; the progress tests set their own interval.
+os.environ.setdefault("AEROVIS_PROGRESS_INTERVAL_S", "3600")
+
 
 def load_sample_script(name: str) -> ModuleType:
     """Import a renderer from samples/ (a folder of scripts, not a package)."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import pty
+import re
 import signal
 import subprocess
 import sys
@@ -81,12 +82,15 @@ def test_a_stop_signal_leaves_only_complete_lines_and_the_summary(
     assert "Traceback" not in stderr
 
 
-def test_progress_bar_shows_on_a_terminal_only() -> None:
+def _run_on_a_terminal(*inputs: str, columns: int) -> tuple[int, str, str]:
+    """Run detect with stderr on a pseudo-terminal of `columns` columns, in colour (the bar's
+    empty part is drawn only in colour); (exit code, stdout, everything the terminal got)."""
     master, slave = pty.openpty()
+    env = {k: v for k, v in os.environ.items() if k != "NO_COLOR"}
     process = subprocess.Popen(
-        [sys.executable, "-m", "aerovis", "detect", str(CLIP)],
+        [sys.executable, "-m", "aerovis", "detect", *inputs],
         stdout=subprocess.PIPE, stderr=slave, text=True,
-        env={**os.environ, "NO_COLOR": "1", "COLUMNS": "120"},
+        env={**env, "COLUMNS": str(columns), "TERM": "xterm-256color"},
     )
     os.close(slave)
     chunks: list[bytes] = []
@@ -106,9 +110,74 @@ def test_progress_bar_shows_on_a_terminal_only() -> None:
     stdout, _ = process.communicate(timeout=120)
     reader.join(timeout=10)
     os.close(master)
-    screen = b"".join(chunks)
-    assert process.returncode == 0
+    return process.returncode, stdout, b"".join(chunks).decode(errors="replace")
+
+
+_ESCAPE = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]")
+
+
+def _screens(text: str) -> list[str]:
+    """Each redraw of the bar, without colour codes."""
+    return [_ESCAPE.sub("", part) for part in re.split(r"\r|\n|\x1b\[[0-9;]*[AK]", text)
+            if "fps" in part]
+
+
+def test_progress_bar_shows_on_a_terminal_only() -> None:
+    code, stdout, text = _run_on_a_terminal(str(CLIP), columns=120)
+    assert code == 0
     assert len(stdout.splitlines()) == 150, "the bar never touches stdout"
-    text = screen.decode(errors="replace")
-    assert "fps" in text and "/150" in text
+    assert "fps" in text and "/150" in text and "left" in text
     assert "aerovis: 150 frames" in text
+
+
+def test_the_bar_counts_inputs_and_keeps_its_width_at_80_columns(tmp_path: Path) -> None:
+    long_name = tmp_path / ("a_rather_long_recording_name_from_the_second_flight_" * 2
+                            + "of_the_day.mp4")
+    long_name.symlink_to(CLIP)
+    code, stdout, text = _run_on_a_terminal(str(CLIP), str(long_name), columns=80)
+    assert code == 0 and len(stdout.splitlines()) == 300
+    screens = _screens(text)
+    assert any(s.startswith("1/2 ") for s in screens)
+    assert any(s.startswith("2/2 …") for s in screens), "a long name is cut, not the bar"
+    assert all(len(s.rstrip()) <= 80 for s in screens)
+    bar_cells = max(len(run) for s in screens for run in re.findall("[━╸╺]+", s))
+    assert bar_cells >= 20
+    assert any(re.search(r"\d:\d\d:\d\d left", s) for s in screens)
+
+
+def _plain_progress(*args: str, interval: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "aerovis", "detect", *args],
+        capture_output=True, text=True, timeout=120,
+        env={**os.environ, "AEROVIS_PROGRESS_INTERVAL_S": interval},
+    )
+
+
+def test_a_log_gets_a_plain_progress_line_every_interval() -> None:
+    result = _plain_progress(str(CLIP), str(CLIP), "--max-frames", "60", interval="0.2")
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stderr.splitlines() if "progress:" in line]
+    assert len(lines) >= 2
+    pattern = re.compile(r"aerovis: progress: input ([12])/2 \S+: (\d+)/60 frames "
+                         r"\((\d+)/120 in all\), [\d.]+ frames/s, \d:\d\d:\d\d left")
+    matches = [pattern.fullmatch(line) for line in lines]
+    assert all(matches), lines
+    overall = [int(m[3]) for m in matches if m]
+    assert overall == sorted(overall) and overall[-1] <= 120
+    assert result.stderr.strip().splitlines()[-1].startswith("aerovis: 120 frames")
+
+
+def test_plain_progress_waits_its_interval_and_is_off_with_quiet() -> None:
+    short = _plain_progress(str(CLIP), "--max-frames", "30", interval="30")
+    assert short.returncode == 0 and "progress:" not in short.stderr
+    quiet = _plain_progress(str(CLIP), "--max-frames", "30", "-q", interval="0.01")
+    assert quiet.returncode == 0 and quiet.stderr == ""
+
+
+@pytest.mark.parametrize("interval", ["soon", "0", "-5", "nan"])
+def test_a_bad_progress_interval_is_a_usage_error(interval: str) -> None:
+    result = _plain_progress(str(CLIP), "--max-frames", "3", interval=interval)
+    assert result.returncode == 2
+    assert result.stdout == ""
+    assert result.stderr.count("\n") == 1
+    assert "AEROVIS_PROGRESS_INTERVAL_S must be a number of seconds above 0" in result.stderr

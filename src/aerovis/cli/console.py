@@ -6,15 +6,8 @@ import os
 import sys
 
 from rich.console import Console
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    TaskID,
-    TextColumn,
-    TimeElapsedColumn,
-)
 
+from aerovis.cli.progress import TerminalProgress
 from aerovis.pipeline.runtime import StageTiming
 
 
@@ -49,40 +42,8 @@ def error(message: str) -> None:
     print(f"aerovis: error: {message}", file=sys.stderr, flush=True)
 
 
-class FrameProgress:
-    """A rich progress bar on stderr: frames done of total and frames per second."""
-
-    def __init__(self, console: Console) -> None:
-        self._bar = Progress(
-            TextColumn("{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("{task.fields[fps]:>6.1f} fps"),
-            TimeElapsedColumn(),
-            console=console,
-            transient=True,
-        )
-        self._task: TaskID | None = None
-
-    def __enter__(self) -> FrameProgress:
-        self._bar.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self._bar.stop()
-
-    def start_source(self, name: str, total: int | None) -> None:
-        if self._task is not None:
-            self._bar.remove_task(self._task)
-        self._task = self._bar.add_task(name, total=total, fps=0.0)
-
-    def advance(self) -> None:
-        if self._task is None:
-            return
-        task = self._bar.tasks[-1]
-        elapsed = task.elapsed or 0.0
-        fps = (task.completed + 1) / elapsed if elapsed > 0 else 0.0
-        self._bar.update(self._task, advance=1, fps=fps)
+#: The frame progress bar, kept under its old name for commands that import it from here.
+FrameProgress = TerminalProgress
 
 
 def profile_table(timings: list[StageTiming], frames: int, wall_seconds: float) -> str:

@@ -13,12 +13,12 @@ import typer
 
 from aerovis.calibration import load_calibration
 from aerovis.cli.console import (
-    FrameProgress,
     Messages,
     error,
     profile_table,
     silence_stdout,
 )
+from aerovis.cli.progress import PlainProgress, TerminalProgress, plain_interval_s
 from aerovis.distance import DistanceOf, constant_distance, load_distance_log
 from aerovis.errors import ExitCode, UsageError
 from aerovis.pipeline.loader import load_pipeline_file
@@ -113,7 +113,11 @@ def detect(
         0, "--reconnect", min=0, help="Live input: times to listen again after a loss (backoff)."
     ),
     profile: bool = typer.Option(False, "--profile", help="Print time per stage on stderr."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress, warnings or summary."),
+    quiet: bool = typer.Option(
+        False, "--quiet", "-q",
+        help="No progress, warnings or summary. Progress is a bar on a terminal, otherwise a "
+        "line every AEROVIS_PROGRESS_INTERVAL_S seconds (10).",
+    ),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Also print the pipeline used."),
 ) -> None:
     """Run a pipeline over each INPUT and write one JSON line per frame.
@@ -140,7 +144,7 @@ def detect(
     sinks = _open_sinks(out, messages)
     runner = PipelineRunner(spec, profile=profile, distance_of=distance_of)
     stop = _StopFlag()
-    bar = FrameProgress(messages.console) if messages.wants_progress() else None
+    bar = _progress(messages, [source.expected_frames() for source in sources])
     try:
         with _stop_on_signals(stop), bar or nullcontext():
             stats = run_detect(runner, sources, sinks, progress=bar, warn=messages.warn,
@@ -158,6 +162,18 @@ def detect(
         messages.warn(f"{frames} frame(s): {warning}")
     _summarise(stats, messages, stop)
     raise typer.Exit(_exit_code(stats, stop))
+
+
+def _progress(
+    messages: Messages, totals: list[int | None]
+) -> TerminalProgress | PlainProgress | None:
+    """A bar on a terminal, a plain line every so often in a log, nothing with -q."""
+    if messages.quiet:
+        return None
+    interval_s = plain_interval_s()
+    if messages.wants_progress():
+        return TerminalProgress(messages.console, totals)
+    return PlainProgress(totals, interval_s)
 
 
 def _open_sinks(outs: list[str], messages: Messages) -> list[JsonlSink | UdpSink]:
