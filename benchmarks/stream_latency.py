@@ -7,8 +7,10 @@ drawing each frame's number into its corner and logging when it sent it. In this
 a bare PyAV receiver (same FFmpeg options, decode only) and then aerovis (UdpSource, the
 red-obstacle pipeline, the JSON line written) read the mark of each frame and note when it
 was decoded or written. Latency is written time minus sent time; "added" is aerovis's median
-minus the bare receiver's. The soak run streams for `--soak` seconds into a deliberately slow
-pipeline with the `latest` policy and prints latency and resident memory per interval.
+minus the bare receiver's. A third run with `--live every` counts how many of the frames sent
+arrive and how late the first one is (the probe's delay). The soak run streams for `--soak`
+seconds into a deliberately slow pipeline with the `latest` policy and prints latency and
+resident memory per interval.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from aerovis.pipeline.loader import load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import resolve_pipeline
 from aerovis.sinks.jsonl import encode_record
-from aerovis.sources.udp import UdpAddress, UdpSource
+from aerovis.sources.udp import DEMUXER_OPTIONS, UdpAddress, UdpSource
 
 REPO = Path(__file__).resolve().parents[1]
 FPS = 30
@@ -78,9 +80,7 @@ def bare_receiver(port: int, stream_format: str, seconds: float) -> list[tuple[i
 
     url = UdpAddress("127.0.0.1", port).ffmpeg_url()
     seen: list[tuple[int, float]] = []
-    container = av.open(url, format=stream_format,
-                        options={"fflags": "nobuffer", "flags": "low_delay",
-                                 "probesize": "1000000", "analyzeduration": "500000"},
+    container = av.open(url, format=stream_format, options=dict(DEMUXER_OPTIONS),
                         timeout=(10, 2))
     stream = container.streams.video[0]
     stream.thread_type, stream.thread_count = "SLICE", 1
@@ -104,7 +104,8 @@ def aerovis_receiver(
 ) -> list[tuple[int, float]]:
     """The detect loop on a live source: (frame number, time its JSON line was written)."""
     runner = PipelineRunner(load_pipeline_file(resolve_pipeline(pipeline)))
-    source = UdpSource(f"udp://127.0.0.1:{port}", stream_format, policy, timeout_s=2)  # type: ignore[arg-type]
+    # a generous timeout: a busy machine can take seconds to start the sender
+    source = UdpSource(f"udp://127.0.0.1:{port}", stream_format, policy, timeout_s=10)  # type: ignore[arg-type]
     deadline = time.time() + seconds
     source.should_stop = lambda: time.time() > deadline
     written: list[tuple[int, float]] = []
@@ -132,21 +133,36 @@ def describe(values: list[float]) -> str:
     return f"median {statistics.median(values):6.1f} ms, p95 {p95:6.1f} ms, n={len(values)}"
 
 
+def arrival(received: list[tuple[int, float]], log: Path) -> str:
+    """How much of what was sent arrived, and how late the first frame was."""
+    sent = dict(json.loads(log.read_text()))
+    if not received:
+        return f"0 of {len(sent)} frames"
+    first, at = received[0]
+    return (f"{len({n for n, _ in received})} of {len(sent)} frames, the first is frame "
+            f"{first}, {1000 * (at - sent[first]):.0f} ms after it was sent")
+
+
 def measure(stream_format: str, seconds: float) -> None:
+    """Latency of the bare receiver, then of aerovis with `latest` (the default); then how
+    many frames aerovis gives with `every` from a stream it listens to before it starts."""
     count = int(seconds * FPS)
     results = {}
-    for name, receive in (("bare PyAV receiver", bare_receiver), ("aerovis", None)):
+    runs = (("bare PyAV receiver", "bare"), ("aerovis", "latest"), ("aerovis --live every",
+                                                                    "every"))
+    for name, policy in runs:
         port = free_port()
         with tempfile.TemporaryDirectory() as tmp:
             log = Path(tmp) / "sent.json"
             sender = start_sender(port, stream_format, count, log)
-            if receive is not None:
-                got = receive(port, stream_format, seconds + 3)
+            if policy == "bare":
+                got = bare_receiver(port, stream_format, seconds + 3)
             else:
                 got = aerovis_receiver(port, stream_format, seconds + 3, "red-obstacle",
-                                       "latest")
+                                       policy)
             sender.wait(timeout=seconds + 30)
             results[name] = latencies_ms(got, log)
+            print(f"{stream_format}: {name}: {arrival(got, log)}")
     bare, ours = results["bare PyAV receiver"], results["aerovis"]
     print(f"{stream_format}: bare    {describe(bare)}")
     print(f"{stream_format}: aerovis {describe(ours)}; added median "
@@ -192,11 +208,13 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=10)
     parser.add_argument("--soak", type=float, default=60)
     args = parser.parse_args()
-    print(f"loopback, 1280x720 at {FPS} frames/s, {os.cpu_count()} cores")
+    print(f"loopback, 1280x720 at {FPS} frames/s, {os.cpu_count()} cores, load average "
+          f"{os.getloadavg()[0]:.1f}")
     for stream_format in ("mpegts", "h264"):
         measure(stream_format, args.seconds)
     if args.soak > 0:
         soak(args.soak)
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
