@@ -102,18 +102,6 @@ def _same(ours: list[dict], theirs: list[dict]) -> bool:
     )
 
 
-def _agreement(records: list[dict], file_records: list[dict]) -> float:
-    """Share of consecutive stream records whose detections match the file's frames, at the
-    offset where they match best (raw H.264 has no timestamps to align by, and reception
-    starts a little after the first frame)."""
-    best = 0.0
-    for offset in range(len(file_records) - len(records) + 1):
-        same = sum(_same(r["detections"], file_records[offset + i]["detections"])
-                   for i, r in enumerate(records))
-        best = max(best, same / len(records))
-    return best
-
-
 @pytest.mark.parametrize("keyframe_every", [30, 100_000], ids=["keyframe-each-second",
                                                           "one-keyframe"])
 @pytest.mark.parametrize("stream_format", ["mpegts", "h264"])
