@@ -354,14 +354,15 @@ class _Reader:
 def _open_counting_bytes(url: str, stream_format: str | None, timeout_s: float):
     """`av.open` the stream; (container, 0) once it is recognised, or (None, bytes that
     arrived) when the timeout passed first. FFmpeg reports how much it read only in a log
-    line when it closes its input, so the open runs with that line captured on this thread."""
+    line when it closes its input, so the open runs with FFmpeg's log captured (from every
+    thread: FFmpeg's own UDP thread logs too, and nothing captured may reach stderr)."""
     import av
     import av.logging
 
     previous = av.logging.get_level()
     av.logging.set_level(av.logging.VERBOSE)
     try:
-        with av.logging.Capture(True) as logs:
+        with av.logging.Capture(False) as logs:
             try:
                 container = av.open(url, format=stream_format, options=dict(DEMUXER_OPTIONS),
                                     timeout=(timeout_s, timeout_s))
