@@ -74,13 +74,21 @@ def start_sender(port: int, stream_format: str, count: int, log: Path) -> subpro
     return subprocess.Popen([sys.executable, "-c", code])
 
 
-def bare_receiver(port: int, stream_format: str, seconds: float) -> list[tuple[int, float]]:
-    """Decode only, with the options UdpSource uses; (frame number, time decoded)."""
+#: What UdpSource used before it kept the probed packets, for comparison.
+NOBUFFER_OPTIONS = {"fflags": "nobuffer", "flags": "low_delay", "probesize": "1000000",
+                    "analyzeduration": "500000"}
+
+
+def bare_receiver(
+    port: int, stream_format: str, seconds: float, options: dict[str, str] | None = None,
+) -> list[tuple[int, float]]:
+    """Decode only, with the options UdpSource uses (or `options`); (frame number, time
+    decoded)."""
     import av
 
     url = UdpAddress("127.0.0.1", port).ffmpeg_url()
     seen: list[tuple[int, float]] = []
-    container = av.open(url, format=stream_format, options=dict(DEMUXER_OPTIONS),
+    container = av.open(url, format=stream_format, options=dict(options or DEMUXER_OPTIONS),
                         timeout=(10, 2))
     stream = container.streams.video[0]
     stream.thread_type, stream.thread_count = "SLICE", 1
@@ -123,9 +131,14 @@ def aerovis_receiver(
     return written
 
 
-def latencies_ms(received: list[tuple[int, float]], log: Path) -> list[float]:
+def latencies_ms(
+    received: list[tuple[int, float]], log: Path, after_s: float = 0.0,
+) -> list[float]:
+    """Sorted latencies of the frames sent at least `after_s` after the first one."""
     sent = {number: at for number, at in json.loads(log.read_text())}
-    return sorted(1000 * (at - sent[number]) for number, at in received if number in sent)
+    start = min(sent.values())
+    return sorted(1000 * (at - sent[number]) for number, at in received
+                  if number in sent and sent[number] - start >= after_s)
 
 
 def describe(values: list[float]) -> str:
@@ -147,25 +160,29 @@ def measure(stream_format: str, seconds: float) -> None:
     """Latency of the bare receiver, then of aerovis with `latest` (the default); then how
     many frames aerovis gives with `every` from a stream it listens to before it starts."""
     count = int(seconds * FPS)
-    results = {}
-    runs = (("bare PyAV receiver", "bare"), ("aerovis", "latest"), ("aerovis --live every",
-                                                                    "every"))
+    results, steady = {}, {}
+    runs = (("bare PyAV receiver", "bare"), ("bare, nobuffer (before)", "nobuffer"),
+            ("aerovis", "latest"), ("aerovis --live every", "every"))
     for name, policy in runs:
         port = free_port()
         with tempfile.TemporaryDirectory() as tmp:
             log = Path(tmp) / "sent.json"
             sender = start_sender(port, stream_format, count, log)
-            if policy == "bare":
-                got = bare_receiver(port, stream_format, seconds + 3)
+            if policy in ("bare", "nobuffer"):
+                got = bare_receiver(port, stream_format, seconds + 3,
+                                    NOBUFFER_OPTIONS if policy == "nobuffer" else None)
             else:
                 got = aerovis_receiver(port, stream_format, seconds + 3, "red-obstacle",
                                        policy)
             sender.wait(timeout=seconds + 30)
             results[name] = latencies_ms(got, log)
+            steady[name] = latencies_ms(got, log, after_s=2.0)
             print(f"{stream_format}: {name}: {arrival(got, log)}")
+    for name in results:
+        print(f"{stream_format}: {name:<24} {describe(results[name])}; from 2 s on "
+              f"median {statistics.median(steady[name]):.1f} ms")
     bare, ours = results["bare PyAV receiver"], results["aerovis"]
-    print(f"{stream_format}: bare    {describe(bare)}")
-    print(f"{stream_format}: aerovis {describe(ours)}; added median "
+    print(f"{stream_format}: added by aerovis: median "
           f"{statistics.median(ours) - statistics.median(bare):+.1f} ms")
 
 
