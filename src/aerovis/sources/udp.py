@@ -26,13 +26,16 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from aerovis.errors import InputError, StreamError, UsageError
 from aerovis.frame import Frame
 from aerovis.sources.base import FrameSelection
+
+if TYPE_CHECKING:
+    from av.container import InputContainer
 
 Policy = Literal["latest", "every"]
 StreamFormat = Literal["auto", "h264", "mpegts"]
@@ -306,15 +309,19 @@ class _Reader:
                 try:
                     decoded = packet.decode()
                 except av.error.InvalidDataError:
-                    undecodable += not received
-                    source.broken_frames += received
+                    if received:
+                        source.broken_frames += 1
+                    else:
+                        undecodable += 1
                     continue
                 for picture in decoded:
                     if packet.is_corrupt or picture.is_corrupt:
                         # Lost datagrams: the demuxer saw a gap, or the decoder concealed
                         # missing slices. Such a frame would show half an obstacle.
-                        undecodable += not received
-                        source.broken_frames += received
+                        if received:
+                            source.broken_frames += 1
+                        else:
+                            undecodable += 1
                         continue
                     image: np.ndarray = picture.to_ndarray(format="bgr24")
                     this_size = (picture.width, picture.height)
@@ -351,7 +358,9 @@ class _Reader:
         )
 
 
-def _open_counting_bytes(url: str, stream_format: str | None, timeout_s: float):
+def _open_counting_bytes(
+    url: str, stream_format: str | None, timeout_s: float,
+) -> tuple[InputContainer | None, int]:
     """`av.open` the stream; (container, 0) once it is recognised, or (None, bytes that
     arrived) when the timeout passed first. FFmpeg reports how much it read only in a log
     line when it closes its input, so the open runs with FFmpeg's log captured (from every
