@@ -236,6 +236,9 @@ class _Reader:
             self._changed.notify_all()
 
     def _run(self) -> None:
+        import av  # noqa: F401  (here: only live streams need PyAV; before "waiting for",
+        # which a sender may take as the sign that the port is open: importing takes a while)
+
         source = self.source
         attempts_left = source.reconnect
         ever_received = False
