@@ -4,8 +4,9 @@
     python samples/udp_send.py samples/red-obstacle.mp4 udp://127.0.0.1:5000 [--format h264]
 
 Frames are re-encoded with libx264 (ultrafast, zerolatency, no B-frames, a keyframe every
-second or every `--keyframe-every` frames, none at scene cuts) and paced at `--fps`. With `--mark`, each frame carries its number as a row of
-black and white blocks in its top-left corner, so a receiver can tell which frame it got.
+second or every `--keyframe-every` frames, none at scene cuts) and paced at `--fps`. With
+`--mark`, each frame carries its number as a row of black and white blocks in its top-left
+corner, so a receiver can tell which frame it got.
 """
 
 from __future__ import annotations

@@ -181,3 +181,17 @@ def test_a_bad_progress_interval_is_a_usage_error(interval: str) -> None:
     assert result.stdout == ""
     assert result.stderr.count("\n") == 1
     assert "AEROVIS_PROGRESS_INTERVAL_S must be a number of seconds above 0" in result.stderr
+
+
+def test_sigterm_during_any_command_exits_143_with_one_line() -> None:
+    """Outside detect's own stop-after-the-frame handling, SIGTERM still ends with one line."""
+    script = ("import time\nfrom aerovis.cli import app\n"
+              "app.app.command('wait')(lambda: (print('ready', flush=True), time.sleep(60)))\n"
+              "app.main(['wait'])\n")
+    process = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    assert process.stdout is not None and process.stdout.readline() == "ready\n"
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=30)
+    assert process.returncode == 143
+    assert stderr == "aerovis: error: terminated by SIGTERM\n"

@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 import traceback
+from types import FrameType
 
 import typer
 
 from aerovis import __version__
 from aerovis.cli import calibrate, detect, info
-from aerovis.cli.console import error, silence_stdout
+from aerovis.cli.console import Terminated, error, silence_stdout
 from aerovis.errors import AerovisError, ExitCode
 
 
@@ -57,9 +60,16 @@ app.command("pipelines")(info.pipelines)
 app.command("models")(info.models)
 
 
+def _raise_terminated(signum: int, frame: FrameType | None) -> None:
+    """SIGTERM outside a command's own handling (detect stops after the frame in hand)."""
+    raise Terminated
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the `aerovis` script: run a command, exit with its documented code."""
     command = typer.main.get_command(app)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_terminated) if in_main_thread else None
     try:
         code = command.main(args=argv, prog_name="aerovis", standalone_mode=False)
     except UsageErrorFromClick as exc:
@@ -75,6 +85,9 @@ def main(argv: list[str] | None = None) -> None:
     except KeyboardInterrupt:
         error("interrupted")
         code = ExitCode.INTERRUPTED
+    except Terminated:
+        error("terminated by SIGTERM")
+        code = ExitCode.TERMINATED
     except BrokenPipeError:
         silence_stdout()
         code = ExitCode.OK
@@ -84,4 +97,7 @@ def main(argv: list[str] | None = None) -> None:
         error(f"internal error: {type(exc).__name__}: {exc} "
               "(set AEROVIS_DEBUG=1 for the traceback and please report it)")
         code = ExitCode.INTERNAL
+    finally:
+        if in_main_thread and previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     sys.exit(int(code or 0))

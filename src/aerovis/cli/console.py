@@ -37,6 +37,10 @@ def silence_stdout() -> None:
     os.close(devnull)
 
 
+class Terminated(BaseException):
+    """Raised by the SIGTERM handler; like KeyboardInterrupt, no `except Exception` stops it."""
+
+
 def error(message: str) -> None:
     """Print an error as one line on stderr."""
     print(f"aerovis: error: {message}", file=sys.stderr, flush=True)

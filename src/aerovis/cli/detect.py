@@ -14,6 +14,7 @@ import typer
 from aerovis.calibration import load_calibration
 from aerovis.cli.console import (
     Messages,
+    Terminated,
     error,
     profile_table,
     silence_stdout,
@@ -44,7 +45,7 @@ class _StopFlag:
 
     def handle(self, signum: int, frame: FrameType | None) -> None:
         if self.signal is not None:
-            raise KeyboardInterrupt
+            raise Terminated if signum == signal.SIGTERM else KeyboardInterrupt
         self.signal = signum
 
     def exit_code(self) -> ExitCode:
