@@ -149,6 +149,21 @@ def test_a_stream_joined_mid_way_counts_the_frames_before_its_first_keyframe() -
     assert "frame(s) that arrived before the first keyframe (joined mid-stream)" in stderr
 
 
+def test_a_stream_whose_keyframe_never_arrives_says_so() -> None:
+    port, relay_port = free_udp_port(), free_udp_port()
+    relay = Relay(relay_port, port, drop=0.0, skip_first_s=0.4)  # the only keyframe is lost
+    try:
+        code, records, stderr = _run_stream(port, "--live", "every", "--format", "mpegts",
+                                            send_port=relay_port, stream_format="mpegts",
+                                            count=25)
+    finally:
+        relay.close()
+    assert code == 4 and records == []
+    last = stderr.strip().splitlines()[-1]
+    assert "data arrives but no picture decodes from it" in last and "no keyframe came" in last
+    assert "joined mid-stream" not in stderr, "the count is in the error line, not twice"
+
+
 def test_latest_policy_counts_skipped_frames() -> None:
     port = free_udp_port()
     slow = Path(__file__).parent / "slow.yaml"
@@ -296,17 +311,17 @@ def test_a_port_in_use_is_refused() -> None:
 
 def test_reconnect_brings_a_stream_back_after_a_pause() -> None:
     port = free_udp_port()
-    process = _start_aerovis(f"udp://127.0.0.1:{port}", "--timeout", "1.5", "--reconnect", "3",
-                             "--live", "every", "--format", "mpegts")
-    first = _send_later(f"udp://127.0.0.1:{port}", delay=0.7, stream_format="mpegts", count=60)
+    listener = _Listener(f"udp://127.0.0.1:{port}", "--timeout", "1.5", "--reconnect", "3",
+                         "--live", "every", "--format", "mpegts")
+    listener.wait_until_listening()
+    first = _send_later(f"udp://127.0.0.1:{port}", delay=0.0, stream_format="mpegts", count=60)
     first.join(timeout=30)
     time.sleep(2.5)  # silence: aerovis loses the stream and listens again
     second = _send_later(f"udp://127.0.0.1:{port}", delay=0.0, stream_format="mpegts", count=60)
-    stdout, stderr = process.communicate(timeout=90)
+    code, records, stderr = listener.finish()
     second.join(timeout=30)
-    assert process.returncode == 4, stderr
+    assert code == 4, stderr
     assert "retrying in" in stderr and "back: receiving 1280x720 video" in stderr
-    records = [json.loads(line) for line in stdout.splitlines()]
     assert len(records) > 40
 
 

@@ -254,13 +254,7 @@ class _Reader:
             if self._stop.is_set():
                 return
             if attempts_left <= 0:
-                # UDP has no end of stream: a sender that stopped looks like a lost link.
-                what = "was lost or ended" if ever_received else "never started"
-                self._fail(StreamError(
-                    f"{source.name}: the stream {what} (no video for {source.timeout_s:g} s)",
-                    "check the sender and the port; --reconnect N retries, --timeout S waits "
-                    "longer",
-                ))
+                self._fail(self._ended(ever_received))
                 return
             attempts_left -= 1
             backoff = min(5.0, 0.5 * 2 ** (source.reconnect - attempts_left - 1))
@@ -347,11 +341,25 @@ class _Reader:
             source.broken_frames += 1
         finally:
             container.close()
-            if received:
-                source.before_keyframe += undecodable
-        if undecodable and not received and not self._stop.is_set():
-            raise self._not_video()
+            source.before_keyframe += undecodable
         return received
+
+    def _ended(self, ever_received: bool) -> StreamError:
+        """Why the stream is over: lost (or ended: UDP has no end of stream, so a sender that
+        stopped looks like a lost link), never started, or sent nothing that decodes."""
+        source = self.source
+        if not ever_received and source.before_keyframe:
+            packets, source.before_keyframe = source.before_keyframe, 0  # told here, not twice
+            return StreamError(
+                f"{source.name}: data arrives but no picture decodes from it ({packets} "
+                "packets): it is not video FFmpeg can decode, or no keyframe came",
+                "check what the sender sends and its format (--format h264 or mpegts)",
+            )
+        what = "was lost or ended" if ever_received else "never started"
+        return StreamError(
+            f"{source.name}: the stream {what} (no video for {source.timeout_s:g} s)",
+            "check the sender and the port; --reconnect N retries, --timeout S waits longer",
+        )
 
     def _not_video(self, arrived: int = 0) -> StreamError:
         amount = f" ({arrived} bytes in {self.source.timeout_s:g} s)" if arrived else ""
