@@ -47,7 +47,7 @@ EVERY_QUEUE_FRAMES = 64
 _FIFO_PACKETS = 13000
 #: Demuxer options: low delay, and a short probe whose packets are kept (no `nobuffer`).
 #: 32 kB and 0.1 s are a few frames of a drone's stream: enough for the codec's parameters
-#: from the SPS, little enough that the first frame comes out about 0.1 s late.
+#: from the SPS, little enough that the first frame comes out 0.1-0.2 s late.
 DEMUXER_OPTIONS: dict[str, str] = {"flags": "low_delay", "probesize": "32768",
                                    "analyzeduration": "100000"}
 _BYTES_READ = re.compile(r"Statistics: (\d+) bytes read")
