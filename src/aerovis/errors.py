@@ -19,6 +19,7 @@ class ExitCode(IntEnum):
     STREAM = 4
     GATE = 5
     INTERRUPTED = 130
+    TERMINATED = 143  # 128 + SIGTERM, the shell's convention for a terminated process
 
 
 class AerovisError(Exception):

@@ -13,12 +13,13 @@ import typer
 
 from aerovis.calibration import load_calibration
 from aerovis.cli.console import (
-    FrameProgress,
     Messages,
+    Terminated,
     error,
     profile_table,
     silence_stdout,
 )
+from aerovis.cli.progress import PlainProgress, TerminalProgress, plain_interval_s
 from aerovis.distance import DistanceOf, constant_distance, load_distance_log
 from aerovis.errors import ExitCode, UsageError
 from aerovis.pipeline.loader import load_pipeline_file
@@ -33,27 +34,37 @@ from aerovis.sources.udp import POLICIES
 
 
 class _StopFlag:
-    """First Ctrl-C asks the loop to stop after the current frame; a second one aborts."""
+    """Ctrl-C (SIGINT) or SIGTERM (`timeout`, systemd, docker, CI runners) asks the loop to
+    stop after the frame in hand; a second signal aborts at once."""
 
     def __init__(self) -> None:
-        self.requested = False
+        self.signal: int | None = None
 
     def __call__(self) -> bool:
-        return self.requested
+        return self.signal is not None
 
     def handle(self, signum: int, frame: FrameType | None) -> None:
-        if self.requested:
-            raise KeyboardInterrupt
-        self.requested = True
+        if self.signal is not None:
+            raise Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+        self.signal = signum
+
+    def exit_code(self) -> ExitCode:
+        """130 after Ctrl-C, 143 after SIGTERM: 128 + the signal, as shells report it."""
+        return ExitCode.TERMINATED if self.signal == signal.SIGTERM else ExitCode.INTERRUPTED
+
+    def describe(self) -> str:
+        return "terminated by SIGTERM" if self.signal == signal.SIGTERM else "interrupted"
 
 
 @contextmanager
-def _sigint_to(flag: _StopFlag) -> Iterator[None]:
-    previous = signal.signal(signal.SIGINT, flag.handle)
+def _stop_on_signals(flag: _StopFlag) -> Iterator[None]:
+    stopping = (signal.SIGINT, signal.SIGTERM)
+    previous = {signum: signal.signal(signum, flag.handle) for signum in stopping}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def detect(
@@ -103,14 +114,20 @@ def detect(
         0, "--reconnect", min=0, help="Live input: times to listen again after a loss (backoff)."
     ),
     profile: bool = typer.Option(False, "--profile", help="Print time per stage on stderr."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress, warnings or summary."),
+    quiet: bool = typer.Option(
+        False, "--quiet", "-q",
+        help="No progress, warnings or summary. Progress is a bar on a terminal, otherwise a "
+        "line every AEROVIS_PROGRESS_INTERVAL_S seconds (10).",
+    ),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Also print the pipeline used."),
 ) -> None:
     """Run a pipeline over each INPUT and write one JSON line per frame.
 
     Every processed frame gives a record, with an empty `detections` list where nothing was
     found. Exit 0 when all inputs were read, 3 when one could not be (the records of the
-    others, and of the frames before the break, are complete), 130 when interrupted.
+    others, and of the frames before the break, are complete), 4 when a live stream was lost
+    (or ended: UDP cannot tell) before --max-frames, 130 after Ctrl-C and 143 after SIGTERM
+    (the frame in hand is finished and the summary printed).
     """
     messages = Messages(quiet=quiet)
     distance_of = _distance_source(distance, distance_log, distance_tolerance)
@@ -128,9 +145,9 @@ def detect(
     sinks = _open_sinks(out, messages)
     runner = PipelineRunner(spec, profile=profile, distance_of=distance_of)
     stop = _StopFlag()
-    bar = FrameProgress(messages.console) if messages.wants_progress() else None
+    bar = _progress(messages, [source.expected_frames() for source in sources])
     try:
-        with _sigint_to(stop), bar or nullcontext():
+        with _stop_on_signals(stop), bar or nullcontext():
             stats = run_detect(runner, sources, sinks, progress=bar, warn=messages.warn,
                                stop_requested=stop, fail=error)
     except BrokenPipeError:
@@ -144,8 +161,20 @@ def detect(
         print(profile_table(runner.timings, stats.frames, stats.seconds), file=sys.stderr)
     for warning, frames in runner.warnings.items():
         messages.warn(f"{frames} frame(s): {warning}")
-    _summarise(stats, messages)
-    raise typer.Exit(_exit_code(stats))
+    _summarise(stats, messages, stop)
+    raise typer.Exit(_exit_code(stats, stop))
+
+
+def _progress(
+    messages: Messages, totals: list[int | None]
+) -> TerminalProgress | PlainProgress | None:
+    """A bar on a terminal, a plain line every so often in a log, nothing with -q."""
+    if messages.quiet:
+        return None
+    interval_s = plain_interval_s()
+    if messages.wants_progress():
+        return TerminalProgress(messages.console, totals)
+    return PlainProgress(totals, interval_s)
 
 
 def _open_sinks(outs: list[str], messages: Messages) -> list[JsonlSink | UdpSink]:
@@ -167,18 +196,22 @@ def _distance_source(
     return None
 
 
-def _summarise(stats: RunStats, messages: Messages) -> None:
+def _summarise(stats: RunStats, messages: Messages, stop: _StopFlag) -> None:
+    if stats.streams_lost and not stats.frames:
+        return  # a stream that never gave a frame: its error line says all there is
     rate = stats.frames / stats.seconds if stats.seconds > 0 else 0.0
     messages.info(
         f"{stats.frames} frames, {stats.frames_with_detections} with detections "
         f"({stats.detections} in all), {stats.seconds:.2f} s, {rate:.1f} frames/s"
-        + (" (interrupted)" if stats.interrupted else "")
+        + (f" ({stop.describe()})" if stats.interrupted else "")
     )
 
 
-def _exit_code(stats: RunStats) -> int:
+def _exit_code(stats: RunStats, stop: _StopFlag) -> int:
     if stats.interrupted:
-        return ExitCode.INTERRUPTED
+        return stop.exit_code()
+    if stats.streams_lost:
+        return ExitCode.STREAM
     if stats.read_failures:
         return ExitCode.INPUT
     return ExitCode.OK
