@@ -438,3 +438,17 @@ def _quote(text: str | bytes) -> str:
         else:
             chars.append(f"\\{byte:03o}")
     return '"' + "".join(chars) + '"'
+
+
+# ----------------------------------------------------------------------------- for other formats
+
+def message_fields(data: bytes | memoryview) -> Iterator[tuple[int, int, int | memoryview]]:
+    """(field number, wire type, value) of one serialised protobuf message, for readers of
+    other protobuf formats (the Caffe weights check)."""
+    for f in _fields(memoryview(data)):
+        yield f.number, f.wire, f.value
+
+
+def packed_varints(data: memoryview) -> list[int]:
+    """The values of a packed repeated integer field."""
+    return _varints(_Field(0, _LEN, data))

@@ -3,7 +3,9 @@
 A profile is a YAML file shipped in `aerovis/detectors/profiles/` (listed by `aerovis models`)
 or given by path. File paths in a profile are either `package:DIST/FILE` (a file that an
 installed Python package carries, such as the default person model) or paths, relative to
-the pipeline file that uses them.
+the pipeline file that uses them; a bare file name not found there is looked up on the model
+search path (`AEROVIS_MODELS`, then the user cache: see `detectors/store.py`). A profile
+whose model can be fetched says where from, with a pinned sha256 (`download`).
 """
 
 from __future__ import annotations
@@ -15,9 +17,21 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from aerovis.detectors.store import describe_search_path, find_model_file
 from aerovis.errors import PipelineError
 
 PROFILES_DIR = Path(__file__).resolve().parent / "profiles"
+
+
+class Download(BaseModel):
+    """Where `aerovis models fetch NAME` gets a profile's model file, pinned by its sha256."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = Field(description="the name given to `aerovis models fetch`")
+    url: str
+    sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
+    size_bytes: int | None = Field(None, gt=0)
 
 
 class ModelProfile(BaseModel):
@@ -37,9 +51,14 @@ class ModelProfile(BaseModel):
     scale: float = 1.0
     mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
     swap_rb: bool = False
-    decoder: Literal["ssd", "yolo", "yolov5", "yolov8"]
+    decoder: Literal["ssd", "yolo", "yolov5", "yolov8", "yolox"]
+    resize: Literal["stretch", "letterbox"] = Field(
+        "stretch", description="stretch the frame to the input, or keep its aspect ratio and "
+        "pad the bottom and right (what YOLOX and most recent detectors were trained with)")
+    pad_value: float = Field(114.0, ge=0, le=255, description="letterbox padding grey level")
     classes: list[str] = Field(min_length=1, description="class names by class id")
     source: str = Field("", description="where the files come from, for error messages")
+    download: Download | None = None
 
 
 def shipped_profiles() -> dict[str, Path]:
@@ -84,8 +103,22 @@ def resolve_file(reference: str, base_dir: Path, profile: ModelProfile, what: st
                                 profile.source or f"install the package {package}")
         return path
     path = Path(reference).expanduser()
-    path = path if path.is_absolute() else base_dir / path
-    if not path.is_file():
-        raise PipelineError(f"{profile.name} {what} not found: {path}",
-                            profile.source or "check the path in the stage or profile")
-    return path
+    local = path if path.is_absolute() else base_dir / path
+    if local.is_file():
+        return local
+    bare_name = not path.is_absolute() and len(path.parts) == 1
+    found = find_model_file(reference) if bare_name else None
+    if found is not None:
+        return found
+    where = f"{local}" + (f", then {describe_search_path()}" if bare_name else "")
+    raise PipelineError(f"{profile.name} {what} not found; looked in {where}",
+                        obtain_hint(profile))
+
+
+def obtain_hint(profile: ModelProfile) -> str:
+    """How a user gets the profile's model file."""
+    if profile.download is not None:
+        name = profile.download.name
+        return (f"run `aerovis models fetch {name}`, or `aerovis models install {name} FILE` "
+                "with a copy you have")
+    return profile.source or "check the path in the stage or profile"

@@ -1,23 +1,37 @@
 """`dnn_detect` and `hog_detect`: people (and other objects) from a neural network or HOG.
 
 dnn_detect: Inputs image. Outputs detections (with `confidence`), and the frame's `proceed`.
-The network loads once; per frame it runs on the whole frame, or on overlapping tiles
-(`tiles: [3, 3]`) whose detections are merged by non-maximum suppression: people seen from
-the air are a few pixels tall, too small once a whole frame is shrunk to the input size.
+The network loads once (OpenCV's DNN module, or onnxruntime for ONNX models). Per frame it
+runs on the whole frame, and with slicing (`slice_px`, `min_person_px` or `tiles`) also on
+overlapping slices whose detections are mapped back and merged across slice borders: people
+seen from the air are a few dozen pixels tall, too small once a whole frame is shrunk to
+the input size. Within one pass, overlapping boxes are suppressed once, on the boxes as the
+network gave them, and only then clipped to the frame.
 Seed 001 keeps SSD-MobileNet detections above 0.2 of class `person` and raises "Proceed".
-
 hog_detect: OpenCV's HOG + linear SVM people detector, the report's weaker alternative.
 """
 
 from __future__ import annotations
 
+from typing import Literal
+
 import cv2
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from aerovis.detectors.decoders import DECODERS, Candidate, OutputMismatch
-from aerovis.detectors.net import forward, load_net
+from aerovis.detectors.net import load_network
+from aerovis.detectors.preprocess import prepare
 from aerovis.detectors.profile import load_profile
+from aerovis.detectors.slicing import (
+    Found,
+    Rect,
+    grid_slices,
+    is_cut,
+    merge,
+    side_for_person,
+    sized_slices,
+)
 from aerovis.errors import PipelineError
 from aerovis.frame import Detection
 from aerovis.stages.base import FrameContext, Params, Stage, StageSetup, register
@@ -27,20 +41,11 @@ def tile_rects(width: int, height: int, cols: int, rows: int,
                overlap: float) -> list[tuple[int, int, int, int]]:
     """`cols` x `rows` tiles covering the frame, each overlapping its neighbours by `overlap`
     of its size."""
-    tile_w = width / (cols - (cols - 1) * overlap)
-    tile_h = height / (rows - (rows - 1) * overlap)
-    rects = []
-    for row in range(rows):
-        for col in range(cols):
-            x = round(col * tile_w * (1 - overlap))
-            y = round(row * tile_h * (1 - overlap))
-            rects.append((x, y, min(width, round(x + tile_w)) - x,
-                          min(height, round(y + tile_h)) - y))
-    return rects
+    return [(r.x, r.y, r.w, r.h) for r in grid_slices(width, height, cols, rows, overlap)]
 
 
 def suppress(candidates: list[Candidate], iou: float) -> list[Candidate]:
-    """Non-maximum suppression within each class."""
+    """Non-maximum suppression within each class, on the boxes as given (not clipped)."""
     kept: list[Candidate] = []
     for class_id in sorted({c.class_id for c in candidates}):
         group = [c for c in candidates if c.class_id == class_id]
@@ -51,6 +56,7 @@ def suppress(candidates: list[Candidate], iou: float) -> list[Candidate]:
 
 
 def to_detection(candidate: Candidate, label: str, width: int, height: int) -> Detection:
+    """A candidate as a detection, its box clipped to the frame."""
     x, y, w, h = candidate.box
     x0, y0 = max(0, round(x)), max(0, round(y))
     x1, y1 = min(width, round(x + w)), min(height, round(y + h))
@@ -63,24 +69,53 @@ class DnnDetectParams(Params):
     profile: str = Field(description="model profile: a shipped name (aerovis models) or a file")
     model: str | None = Field(None, description="weights file, overriding the profile's")
     config: str | None = Field(None, description="config file, overriding the profile's")
+    backend: Literal["opencv", "onnxruntime"] = Field(
+        "opencv", description="who runs the network; onnxruntime (ONNX models only) needs "
+        "pip install 'aerovis[onnxruntime]'")
     classes: list[str] | None = Field(None, description="keep only these classes (null: all)")
     confidence: float = Field(0.5, ge=0, lt=1, description="keep detections above this")
     nms_iou: float = Field(0.45, gt=0, le=1, description="overlap above which boxes merge")
     tiles: str = Field("1x1", pattern=r"^[1-9]\d?x[1-9]\d?$",
-                       description="COLUMNSxROWS of overlapping tiles, e.g. 3x3")
-    overlap: float = Field(0.2, ge=0, lt=0.9, description="tile overlap, fraction of a tile")
+                       description="COLUMNSxROWS of overlapping slices, e.g. 3x3")
+    slice_px: int | None = Field(None, ge=32, description="side of square slices, px")
+    min_person_px: int | None = Field(
+        None, ge=4, le=2000, description="size the slices so people this tall, px, reach 32 px "
+        "at the network input (instead of slice_px)")
+    overlap: float = Field(0.2, ge=0, lt=0.9, description="slice overlap, fraction of a slice")
+    whole_frame: bool = Field(True, description="with slices, also run on the whole frame")
+    slices_when: Literal["always", "nothing_found"] = Field(
+        "always", description="run the slices on every frame, or only where the whole-frame "
+        "pass found nothing")
+    merge: Literal["ios", "iou"] = Field(
+        "ios", description="how boxes of different passes are matched: intersection over the "
+        "smaller box, or over the union")
+    merge_threshold: float = Field(0.6, gt=0, le=1,
+                                   description="overlap above which boxes of passes merge")
+    min_box_px: int = Field(0, ge=0, description="drop boxes whose larger side is below this, px")
     proceed: bool = Field(True, description="set the frame's `proceed` when anything is found")
+
+    @model_validator(mode="after")
+    def _one_way_to_slice(self) -> DnnDetectParams:
+        ways = [self.tiles != "1x1", self.slice_px is not None, self.min_person_px is not None]
+        if sum(ways) > 1:
+            raise ValueError("give one of tiles, slice_px and min_person_px")
+        return self
 
     def grid(self) -> tuple[int, int]:
         """(columns, rows) of the tiles."""
         cols, rows = self.tiles.split("x")
         return int(cols), int(rows)
 
+    @property
+    def sliced(self) -> bool:
+        return self.tiles != "1x1" or self.slice_px is not None or self.min_person_px is not None
+
 
 @register
 class DnnDetect(Stage):
     name = "dnn_detect"
-    summary = "Objects from a Caffe, Darknet, ONNX or TensorFlow detector (model profile)."
+    summary = ("Objects from a Caffe, Darknet, ONNX or TensorFlow detector (model profile), "
+               "on the whole frame and optionally on overlapping slices.")
     Params = DnnDetectParams
     reads = ("image",)
     writes = ("detections",)
@@ -95,7 +130,8 @@ class DnnDetect(Stage):
                                 f"its classes: {', '.join(n for n in names if n != 'background')}")
         self._wanted = None if params.classes is None else \
             {i for i, n in enumerate(names) if n in params.classes}
-        self._net = load_net(self.profile, setup.base_dir, params.model, params.config)
+        self._net = load_network(self.profile, setup.base_dir, params.model, params.config,
+                                 params.backend)
         self._decode = DECODERS[self.profile.decoder]
         self._check_outputs()
 
@@ -103,43 +139,79 @@ class DnnDetect(Stage):
         """One forward pass on a blank image, so that a model whose outputs the decoder does
         not understand is refused before any frame is read."""
         width, height = self.profile.input_size
-        blank = np.zeros((height, width, 3), np.uint8)
         try:
-            self._decode(forward(self._net, blank, self.profile), (width, height),
-                         (width, height), 1.0)
+            self._detect(np.zeros((height, width, 3), np.uint8), 1.0)
         except OutputMismatch as exc:
             raise PipelineError(
                 f"{self.profile.name}: the {self.profile.decoder} decoder does not understand "
                 f"this model's outputs: {exc}",
-                "set the profile's `decoder` to ssd, yolo, yolov5 or yolov8 to match the model",
+                "set the profile's `decoder` to ssd, yolo, yolov5, yolov8 or yolox to match "
+                "the model",
             ) from None
-        except cv2.error as exc:
+        except (cv2.error, RuntimeError, ValueError) as exc:
             raise PipelineError(f"{self.profile.name}: the network fails on a test input: "
                                 f"{str(exc).strip().splitlines()[-1]}") from None
+
+    def _detect(self, image: np.ndarray, threshold: float) -> list[Candidate]:
+        """One pass: the wanted classes' candidates in `image`'s pixels, suppressed once."""
+        prepared = prepare(image, self.profile)
+        outputs = self._net.run(prepared.blob)
+        covers = (round(prepared.covers[0]), round(prepared.covers[1]))
+        found = [c for c in self._decode(outputs, covers, self.profile.input_size, threshold)
+                 if self._wanted is None or c.class_id in self._wanted]
+        return suppress(found, self.params.nms_iou)
+
+    def slices(self, width: int, height: int) -> list[Rect]:
+        """The slices of a `width` x `height` frame (none without slicing)."""
+        p: DnnDetectParams = self.params
+        if p.tiles != "1x1":
+            return grid_slices(width, height, *p.grid(), p.overlap)
+        if p.slice_px is not None:
+            if p.slice_px > min(width, height):
+                raise PipelineError(
+                    f"dnn_detect: slice_px {p.slice_px} is larger than the {width}x{height} "
+                    "frame", f"use a slice_px of at most {min(width, height)}, or no slicing")
+            return sized_slices(width, height, p.slice_px, p.overlap)
+        if p.min_person_px is not None:
+            side = min(side_for_person(p.min_person_px, self.profile.input_size),
+                       width, height)
+            return sized_slices(width, height, side, p.overlap)
+        return []
 
     def process(self, ctx: FrameContext) -> None:
         p: DnnDetectParams = self.params
         height, width = ctx.image.shape[:2]
-        candidates: list[Candidate] = []
-        for x, y, w, h in tile_rects(width, height, *p.grid(), p.overlap):
-            outputs = forward(self._net, ctx.image[y:y + h, x:x + w], self.profile)
-            for found in self._decode(outputs, (w, h), self.profile.input_size, p.confidence):
-                if self._wanted is None or found.class_id in self._wanted:
-                    bx, by, bw, bh = found.box
-                    candidates.append(Candidate(found.class_id, found.confidence,
-                                                (bx + x, by + y, bw, bh)))
+        found: list[Found] = []
+        if not p.sliced or p.whole_frame:
+            found += [Found(c, False) for c in self._detect(ctx.image, p.confidence)]
+        if p.sliced and not (p.slices_when == "nothing_found" and found):
+            for rect in self.slices(width, height):
+                part = ctx.image[rect.y:rect.y + rect.h, rect.x:rect.x + rect.w]
+                for c in self._detect(part, p.confidence):
+                    box = (c.box[0] + rect.x, c.box[1] + rect.y, c.box[2], c.box[3])
+                    found.append(Found(Candidate(c.class_id, c.confidence, box),
+                                       is_cut(box, rect)))
+        candidates = merge(found, p.merge, p.merge_threshold) if p.sliced \
+            else [f.candidate for f in found]
         names = self.profile.classes
-        found_now = [to_detection(c, names[c.class_id] if c.class_id < len(names)
-                                  else str(c.class_id), width, height)
-                     for c in suppress(candidates, p.nms_iou)]
-        ctx.detections.extend(d for d in found_now if d.bbox[2] > 0 and d.bbox[3] > 0)
+        for candidate in candidates:
+            label = names[candidate.class_id] if candidate.class_id < len(names) \
+                else str(candidate.class_id)
+            detection = to_detection(candidate, label, width, height)
+            w, h = detection.bbox[2:]
+            if w > 0 and h > 0 and max(w, h) >= p.min_box_px:
+                ctx.detections.append(detection)
         if p.proceed:
             ctx.fields["proceed"] = bool(ctx.detections)
 
 
 class HogDetectParams(Params):
     confidence: float = Field(0.0, description="keep detections whose SVM score is above this")
+    upscale: float = Field(1.0, ge=1, le=4, description="enlarge the frame by this before "
+                           "detecting: the detector's window is 64x128 px, so people shorter "
+                           "than 128 px are found only in an enlarged frame")
     win_stride_px: int = Field(8, ge=1, le=64, description="window step, px")
+    padding_px: int = Field(8, ge=0, le=64, description="padding around each window, px")
     scale: float = Field(1.05, gt=1, le=2, description="image pyramid scale step")
     nms_iou: float = Field(0.45, gt=0, le=1, description="overlap above which boxes merge")
     proceed: bool = Field(True, description="set the frame's `proceed` when anyone is found")
@@ -160,10 +232,14 @@ class HogDetect(Stage):
 
     def process(self, ctx: FrameContext) -> None:
         p: HogDetectParams = self.params
-        stride = (p.win_stride_px, p.win_stride_px)
-        rects, weights = self._hog.detectMultiScale(ctx.image, winStride=stride,
-                                                    padding=(8, 8), scale=p.scale)
-        candidates = [Candidate(0, float(w), tuple(float(v) for v in r))  # type: ignore[arg-type]
+        image = ctx.image
+        if p.upscale > 1:
+            image = cv2.resize(image, None, fx=p.upscale, fy=p.upscale,
+                               interpolation=cv2.INTER_LINEAR)
+        rects, weights = self._hog.detectMultiScale(
+            image, winStride=(p.win_stride_px, p.win_stride_px),
+            padding=(p.padding_px, p.padding_px), scale=p.scale)
+        candidates = [Candidate(0, float(w), tuple(float(v) / p.upscale for v in r))  # type: ignore[arg-type]
                       for r, w in zip(rects, np.ravel(weights), strict=True)
                       if float(w) > p.confidence]
         height, width = ctx.image.shape[:2]
