@@ -9,7 +9,7 @@ import traceback
 import typer
 
 from aerovis import __version__
-from aerovis.cli import calibrate, detect, info
+from aerovis.cli import calibrate, detect, info, models
 from aerovis.cli.console import error, silence_stdout
 from aerovis.errors import AerovisError, ExitCode
 
@@ -54,7 +54,7 @@ app.command("calibrate")(calibrate.calibrate)
 app.command("validate")(info.validate)
 app.command("stages")(info.stages)
 app.command("pipelines")(info.pipelines)
-app.command("models")(info.models)
+app.add_typer(models.app, name="models")
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -13,13 +13,6 @@ from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
 from aerovis.calibration import load_calibration
-from aerovis.detectors.profile import (
-    ModelProfile,
-    load_profile,
-    resolve_file,
-    shipped_profiles,
-)
-from aerovis.errors import PipelineError
 from aerovis.pipeline.loader import load_pipeline_file, summarise_pipeline_file
 from aerovis.pipeline.shipped import resolve_pipeline, shipped_pipelines
 from aerovis.stages import REGISTRY
@@ -116,37 +109,3 @@ def pipelines(
     for row in rows:
         print(f"{row['name']:<{width}}  {row['description']}")
         print(f"{'':<{width}}  {' -> '.join(row['stages'])}  ({row['path']})")
-
-
-def _files_state(profile: ModelProfile) -> str:
-    """Whether a profile's files are installed, or are the pipeline's to give."""
-    if not profile.model.startswith("package:"):
-        return "files given in the pipeline (model:, config:)"
-    try:
-        resolve_file(profile.model, Path.cwd(), profile, "model file")
-    except PipelineError:
-        return "not installed"
-    return "installed"
-
-
-def models(
-    as_json: bool = typer.Option(False, "--json", help="Print the list as JSON."),
-) -> None:
-    """List the shipped model profiles for `dnn_detect`, and where their files come from."""
-    rows = []
-    for name, path in shipped_profiles().items():
-        profile = load_profile(name, path.parent)
-        rows.append({"name": name, "format": profile.format, "decoder": profile.decoder,
-                     "input_size": list(profile.input_size), "classes": len(profile.classes),
-                     "model": profile.model, "config": profile.config,
-                     "files": _files_state(profile), "description": profile.description,
-                     "source": profile.source})
-    if as_json:
-        print(json.dumps(rows, indent=2))
-        return
-    for row in rows:
-        print(f"{row['name']}: {row['description']}")
-        print(f"  {row['format']}, {row['input_size'][0]}x{row['input_size'][1]}, "
-              f"{row['classes']} classes, decoder {row['decoder']}; {row['files']}")
-        print(f"  files: {row['model']}" + (f", {row['config']}" if row["config"] else ""))
-        print(f"  source: {row['source']}")

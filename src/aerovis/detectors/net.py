@@ -25,7 +25,7 @@ from aerovis.detectors.preprocess import prepare
 from aerovis.detectors.profile import ModelProfile, resolve_file
 from aerovis.errors import PipelineError
 
-Backend = Literal["opencv", "onnxruntime"]
+Backend = Literal["auto", "opencv", "onnxruntime"]
 ONNXRUNTIME_INSTALL = "pip install 'aerovis[onnxruntime]'"
 
 
@@ -75,6 +75,9 @@ def load_network(profile: ModelProfile, base_dir: Path, model: str | None = None
                  config: str | None = None, backend: Backend = "opencv") -> Network:
     """The network of `profile` (its files possibly overridden by the stage) on `backend`."""
     model_path = resolve_file(model or profile.model, base_dir, profile, "model file")
+    if backend == "auto":
+        backend = "onnxruntime" if profile.format == "onnx" and onnxruntime_available() \
+            else "opencv"
     if backend == "onnxruntime":
         if profile.format != "onnx":
             raise PipelineError(f"backend onnxruntime runs ONNX models; {profile.name} is "
@@ -82,6 +85,15 @@ def load_network(profile: ModelProfile, base_dir: Path, model: str | None = None
         _refuse_non_model(profile, model_path, binary=True)
         return OnnxRuntimeNetwork(model_path)
     return OpenCvNetwork(load_net(profile, base_dir, model, config))
+
+
+def onnxruntime_available() -> bool:
+    """Whether the optional onnxruntime package can be imported."""
+    try:
+        import onnxruntime  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 def load_net(profile: ModelProfile, base_dir: Path, model: str | None = None,

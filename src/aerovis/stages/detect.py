@@ -19,7 +19,8 @@ import cv2
 import numpy as np
 from pydantic import Field, model_validator
 
-from aerovis.detectors.decoders import DECODERS, Candidate, OutputMismatch
+from aerovis.detectors.check import output_problem
+from aerovis.detectors.decoders import DECODERS, Candidate
 from aerovis.detectors.net import load_network
 from aerovis.detectors.preprocess import prepare
 from aerovis.detectors.profile import load_profile
@@ -69,9 +70,10 @@ class DnnDetectParams(Params):
     profile: str = Field(description="model profile: a shipped name (aerovis models) or a file")
     model: str | None = Field(None, description="weights file, overriding the profile's")
     config: str | None = Field(None, description="config file, overriding the profile's")
-    backend: Literal["opencv", "onnxruntime"] = Field(
-        "opencv", description="who runs the network; onnxruntime (ONNX models only) needs "
-        "pip install 'aerovis[onnxruntime]'")
+    backend: Literal["auto", "opencv", "onnxruntime"] = Field(
+        "auto", description="who runs the network: onnxruntime (ONNX models only; pip install "
+        "'aerovis[onnxruntime]'), OpenCV's DNN module, or auto: onnxruntime for an ONNX model "
+        "when it is installed, else OpenCV")
     classes: list[str] | None = Field(None, description="keep only these classes (null: all)")
     confidence: float = Field(0.5, ge=0, lt=1, description="keep detections above this")
     nms_iou: float = Field(0.45, gt=0, le=1, description="overlap above which boxes merge")
@@ -138,19 +140,13 @@ class DnnDetect(Stage):
     def _check_outputs(self) -> None:
         """One forward pass on a blank image, so that a model whose outputs the decoder does
         not understand is refused before any frame is read."""
-        width, height = self.profile.input_size
-        try:
-            self._detect(np.zeros((height, width, 3), np.uint8), 1.0)
-        except OutputMismatch as exc:
+        problem = output_problem(self._net, self.profile)
+        if problem is not None:
             raise PipelineError(
-                f"{self.profile.name}: the {self.profile.decoder} decoder does not understand "
-                f"this model's outputs: {exc}",
+                f"{self.profile.name}: {problem}",
                 "set the profile's `decoder` to ssd, yolo, yolov5, yolov8 or yolox to match "
-                "the model",
-            ) from None
-        except (cv2.error, RuntimeError, ValueError) as exc:
-            raise PipelineError(f"{self.profile.name}: the network fails on a test input: "
-                                f"{str(exc).strip().splitlines()[-1]}") from None
+                "the model" if "decoder" in problem else None,
+            )
 
     def _detect(self, image: np.ndarray, threshold: float) -> list[Candidate]:
         """One pass: the wanted classes' candidates in `image`'s pixels, suppressed once."""
@@ -167,10 +163,11 @@ class DnnDetect(Stage):
         if p.tiles != "1x1":
             return grid_slices(width, height, *p.grid(), p.overlap)
         if p.slice_px is not None:
-            if p.slice_px > min(width, height):
+            if p.slice_px > max(width, height):
                 raise PipelineError(
                     f"dnn_detect: slice_px {p.slice_px} is larger than the {width}x{height} "
-                    "frame", f"use a slice_px of at most {min(width, height)}, or no slicing")
+                    "frame", f"use a slice_px of at most {max(width, height)}, min_person_px "
+                    "(which adapts to the frame), or no slicing")
             return sized_slices(width, height, p.slice_px, p.overlap)
         if p.min_person_px is not None:
             side = min(side_for_person(p.min_person_px, self.profile.input_size),

@@ -10,4 +10,4 @@ swap_rb: false
 decoder: ssd
 classes: [background, aeroplane, bicycle, bird, boat, bottle, bus, car, cat, chair, cow,
           diningtable, dog, horse, motorbike, person, pottedplant, sheep, sofa, train, tvmonitor]
-source: "chuanqi305/MobileNet-SSD (MobileNetSSD_deploy.prototxt and .caffemodel); point `model:` and `config:` at them"
+source: "chuanqi305/MobileNet-SSD (MobileNetSSD_deploy.prototxt and .caffemodel); put them in a folder on AEROVIS_MODELS, or point `model:` and `config:` at them"
