@@ -95,4 +95,5 @@ def test_models_lists_the_profiles_and_where_files_come_from(cli) -> None:
     assert set(rows) >= {"ssdlite-person", "mobilenet-ssd-voc", "yolo-fastest-coco",
                          "yolo-fastest-body"}
     assert rows["mobilenet-ssd-voc"]["classes"] == 21
-    assert rows["yolo-fastest-coco"]["files"].startswith("files given in the pipeline")
+    assert rows["yolo-fastest-coco"]["found"] is False
+    assert rows["yolo-fastest-coco"]["how"].startswith("give model: and config: in the pipeline")

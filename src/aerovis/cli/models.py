@@ -90,7 +90,6 @@ def fetch(
     messages = Messages(quiet=quiet)
     profile = store_ops.profile_for(name, "fetch")
     url = store_ops.download_url(profile)
-    messages.info(f"fetching {url}")
     if messages.wants_progress():
         bar = Progress(BarColumn(), DownloadColumn(), TransferSpeedColumn(),
                        console=messages.console, transient=True)
@@ -100,7 +99,7 @@ def fetch(
                                                                        total=total))
     else:
         done = store_ops.fetch(profile)
-    messages.info(f"{profile.name}: verified sha256, saved {done.path}")
+    messages.info(f"{profile.name}: downloaded {url}, verified sha256, saved {done.path}")
 
 
 @app.command("install")
