@@ -74,6 +74,8 @@ def models(
             print(f"  found: {row['path']}")
         else:
             print(f"  not found ({row['model']}): {row['how']}")
+        if row["source"]:
+            print(f"  source: {row['source']}")
     print(f"search path: {describe_search_path()}")
 
 
