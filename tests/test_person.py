@@ -16,7 +16,7 @@ from aerovis.pipeline.loader import load_pipeline_text
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.stages.detect import tile_rects
 
-from conftest import REPO
+from conftest import REPO, run_process
 
 SHARED = REPO.parent / "shared"
 MODELS = SHARED / "models" / "yolo-fastest-1.1"
@@ -310,3 +310,208 @@ def test_default_model_on_scikit_image_photos(name: str, people: int) -> None:
         (REPO / "pipelines" / "person.yaml").read_text(), "person.yaml", REPO / "pipelines"))
     found = _people(runner, _skimage(name))
     assert len(found) == people, found
+
+
+# ----------------------------------------------------------------------------- fixes
+
+def test_one_suppression_on_unclipped_boxes_keeps_a_person_beside_a_cut_one(
+        tmp_path: Path) -> None:
+    """Box A runs off the left edge (x -0.5..0.3), B is inside (0.05..0.35): as the network
+    gave them they overlap by IoU 0.29 and both are people; clipped first, A would be
+    0..0.3 and overlap B by 0.71, and a second NMS would drop B."""
+    rows = np.array([[0, 15, 0.9, -0.5, 0.1, 0.3, 0.9], [0, 15, 0.8, 0.05, 0.1, 0.35, 0.9]])
+    _caffe_constant_model(tmp_path, rows)
+    runner = _runner("dnn_detect: {profile: mobilenet-ssd-voc, model: net.caffemodel, "
+                     "config: net.prototxt, classes: [person], confidence: 0.2}", tmp_path)
+    found = _people(runner, np.zeros((100, 200, 3), np.uint8))
+    assert [p["bbox"] for p in found] == [[0, 10, 60, 80], [10, 10, 60, 80]]
+
+
+@pytest.mark.parametrize(("content", "what"), [
+    (b"", "an empty file"),
+    (b"<!DOCTYPE html>\n<html lang='en'><head><title>MobileNet-SSD</title>", "an HTML page"),
+    (b"version https://git-lfs.github.com/spec/v1\noid sha256:e781\nsize 23147564\n",
+     "a Git LFS pointer"),
+])
+def test_a_caffemodel_that_is_not_one_gives_one_line(tmp_path: Path, content: bytes,
+                                                     what: str) -> None:
+    """Run as a process: OpenCV's and protobuf's own log lines would reach its stderr."""
+    _caffe_constant_model(tmp_path, np.array([[0, 15, 0.9, 0.1, 0.1, 0.2, 0.2]]))
+    (tmp_path / "net.caffemodel").write_bytes(content)
+    pipeline = tmp_path / "p.yaml"
+    pipeline.write_text("version: 1\nstages:\n  - dnn_detect: {profile: mobilenet-ssd-voc, "
+                        "model: net.caffemodel, config: net.prototxt}\n")
+    result = run_process("validate", pipeline)
+    assert result.returncode == 2
+    (line,) = result.stderr.strip().splitlines()
+    assert f"net.caffemodel is not a Caffe model: it is {what}" in line
+
+
+def test_a_caffemodel_of_garbage_bytes_gives_one_line_without_opencv_logs(
+        tmp_path: Path) -> None:
+    _caffe_constant_model(tmp_path, np.array([[0, 15, 0.9, 0.1, 0.1, 0.2, 0.2]]))
+    (tmp_path / "net.caffemodel").write_bytes(bytes(range(256)) * 400)
+    (tmp_path / "p.yaml").write_text("version: 1\nstages:\n  - dnn_detect: {profile: "
+                                     "mobilenet-ssd-voc, model: net.caffemodel, config: "
+                                     "net.prototxt}\n")
+    result = run_process("validate", tmp_path / "p.yaml")
+    assert result.returncode == 2
+    (line,) = result.stderr.strip().splitlines()
+    assert "[ERROR" not in result.stderr and "libprotobuf" not in result.stderr
+    assert "net.caffemodel" in line
+
+
+_MERGED_PROTOTXT = (
+    'name: "tiny"\ninput: "data"\ninput_shape { dim: 1 dim: 3 dim: 8 dim: 8 }\n'
+    'layer { name: "conv0" type: "Convolution" bottom: "data" top: "conv0" '
+    "convolution_param { num_output: 4 kernel_size: 1 } }\n")
+_BN_PROTOTXT = (
+    'name: "tiny"\ninput: "data"\ninput_shape { dim: 1 dim: 3 dim: 8 dim: 8 }\n'
+    'layer { name: "conv0" type: "Convolution" bottom: "data" top: "conv0" '
+    "convolution_param { num_output: 4 bias_term: false kernel_size: 1 } }\n"
+    'layer { name: "conv0/bn" type: "BatchNorm" bottom: "conv0" top: "conv0" }\n'
+    'layer { name: "conv0/scale" type: "Scale" bottom: "conv0" top: "conv0" '
+    "scale_param { bias_term: true } }\n")
+
+
+def _layer(name: str, kind: str, *blobs: np.ndarray) -> bytes:
+    return _field(100, _field(1, name.encode()) + _field(2, kind.encode())
+                  + b"".join(_field(7, _blob(b)) for b in blobs))
+
+
+def _tiny_models(folder: Path) -> None:
+    """chuanqi305's two MobileNet-SSD forms in miniature: BatchNorm and Scale layers after a
+    bias-free convolution (training), or folded into a convolution with bias (deploy)."""
+    weights = np.ones((4, 3, 1, 1), np.float32)
+    (folder / "merged.prototxt").write_text(_MERGED_PROTOTXT)
+    (folder / "bn.prototxt").write_text(_BN_PROTOTXT)
+    (folder / "merged.caffemodel").write_bytes(
+        _layer("conv0", "Convolution", weights, np.zeros(4, np.float32)))
+    (folder / "bn.caffemodel").write_bytes(
+        _layer("conv0", "Convolution", weights)
+        + _layer("conv0/bn", "BatchNorm", np.zeros(4, np.float32), np.ones(4, np.float32),
+                 np.ones(1, np.float32))
+        + _layer("conv0/scale", "Scale", np.ones(4, np.float32), np.zeros(4, np.float32)))
+
+
+@pytest.mark.parametrize(("prototxt", "caffemodel", "problem"), [
+    ("merged", "merged", None),
+    ("bn", "bn", None),
+    ("merged", "bn", "bn.caffemodel has 2 weighted layers merged.prototxt does not declare "
+                     "(BatchNorm, Scale; e.g. conv0/bn)"),
+    ("bn", "merged", "bn.prototxt declares 2 weighted layers merged.caffemodel has no "
+                     "weights for (e.g. conv0/bn)"),
+])
+def test_caffe_weights_are_checked_against_the_prototxt(tmp_path: Path, prototxt: str,
+                                                        caffemodel: str,
+                                                        problem: str | None) -> None:
+    from aerovis.detectors.caffe_check import mismatch
+
+    _tiny_models(tmp_path)
+    assert mismatch(tmp_path / f"{prototxt}.prototxt",
+                    tmp_path / f"{caffemodel}.caffemodel") == problem
+
+
+def test_a_convolution_without_its_bias_is_a_mismatch(tmp_path: Path) -> None:
+    from aerovis.detectors.caffe_check import mismatch
+
+    _tiny_models(tmp_path)
+    (tmp_path / "nobias.caffemodel").write_bytes(
+        _layer("conv0", "Convolution", np.ones((4, 3, 1, 1), np.float32)))
+    assert mismatch(tmp_path / "merged.prototxt", tmp_path / "nobias.caffemodel") == (
+        "layer conv0: merged.prototxt wants 2 blobs (with bias), nobias.caffemodel holds 1")
+    (tmp_path / "wide.caffemodel").write_bytes(
+        _layer("conv0", "Convolution", np.ones((8, 3, 1, 1), np.float32),
+               np.zeros(8, np.float32)))
+    assert "wants 4 outputs, wide.caffemodel holds 8" in mismatch(
+        tmp_path / "merged.prototxt", tmp_path / "wide.caffemodel")
+
+
+def test_mixed_caffe_files_are_refused_by_the_stage(tmp_path: Path) -> None:
+    _tiny_models(tmp_path)
+    with pytest.raises(PipelineError, match="the prototxt and the caffemodel do not match"):
+        _runner("dnn_detect: {profile: mobilenet-ssd-voc, model: bn.caffemodel, "
+                "config: merged.prototxt}", tmp_path)
+
+
+def test_person_paper_preprocesses_exactly_as_the_seed(tmp_path: Path) -> None:
+    """Seed 001, appendix A: blobFromImage(cv2.resize(frame, (315, 315)), 0.007843,
+    (315, 315), 115.15)."""
+    from aerovis.detectors.preprocess import prepare
+    from aerovis.detectors.profile import load_profile
+
+    frame = np.random.default_rng(4).integers(0, 256, (360, 480, 3), np.uint8)
+    seed = cv2.dnn.blobFromImage(cv2.resize(frame, (315, 315)), 0.007843, (315, 315), 115.15)
+    paper = prepare(frame, load_profile("mobilenet-ssd-voc-paper", REPO)).blob
+    assert paper.shape == seed.shape == (1, 3, 315, 315)
+    assert np.abs(paper - seed).max() < 1e-5
+    correct = prepare(frame, load_profile("mobilenet-ssd-voc", REPO)).blob
+    assert correct.shape == (1, 3, 300, 300) and correct.max() <= 1.0 + 1e-6
+    assert paper[0, 1:].max() > 1.9  # green and red were never centred: up to 2.0
+
+
+def test_person_paper_runs_the_users_files_from_the_search_path(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, cli) -> None:
+    models = tmp_path / "models"
+    models.mkdir()
+    _caffe_constant_model(models, np.array([[0, 15, 0.25, 0.25, 0.25, 0.5, 0.75],
+                                            [0, 15, 0.15, 0.6, 0.1, 0.9, 0.9],
+                                            [0, 8, 0.9, 0.0, 0.0, 0.5, 0.5]]))
+    (models / "net.caffemodel").rename(models / "MobileNetSSD_deploy.caffemodel")
+    (models / "net.prototxt").rename(models / "MobileNetSSD_deploy.prototxt")
+    monkeypatch.setenv("AEROVIS_MODELS", str(models))
+    image = tmp_path / "frame.png"
+    cv2.imwrite(str(image), np.zeros((200, 400, 3), np.uint8))
+    result = cli("detect", image, "--pipeline", "person-paper", "-q")
+    assert result.code == 0, result.stderr
+    (record,) = result.records
+    assert [d["bbox"] for d in record["detections"]] == [[100, 50, 100, 100]]  # > 0.2 only
+    assert record["proceed"] is True
+
+
+@needs_photos
+def test_hog_upscale_finds_people_shorter_than_its_window() -> None:
+    """The standing person resized to 60 px tall in a 480x360 frame: HOG's 64x128 window
+    cannot see her at scale 1; at upscale 2.5 she is 150 px tall."""
+    photo = cv2.imread(str(PHOTOS / "person.jpg"))
+    small = cv2.resize(photo[80:400, 150:310], (30, 60), interpolation=cv2.INTER_AREA)
+    frame = np.full((360, 480, 3), 128, np.uint8)
+    frame[150:210, 200:230] = small
+    assert _people(_runner("hog_detect: {confidence: 0.3}"), frame) == []
+    found = _people(_runner("hog_detect: {confidence: 0.3, upscale: 2.5, win_stride_px: 4}"),
+                    frame)
+    assert found and max(_iou(_box(p), (200, 150, 230, 210)) for p in found) > 0.3
+
+
+_COLOURS = [(b, g, r) for b in (0, 64, 128, 191, 255) for g in (0, 64, 128, 191, 255)
+            for r in (0, 64, 128, 191, 255)]
+
+
+@needs_default_model
+def test_the_default_pipeline_sees_nobody_in_flat_frames() -> None:
+    """Every colour of a 5x5x5 grid (pure red scores highest, 0.365), at several sizes, and
+    red with a little sensor noise: no person, `proceed` false."""
+    runner = PipelineRunner(load_pipeline_text(
+        (REPO / "pipelines" / "person.yaml").read_text(), "person.yaml", REPO / "pipelines"))
+    rng = np.random.default_rng(8)
+    frames = [np.full((72, 128, 3), c, np.uint8) for c in _COLOURS]
+    frames += [np.full((h, w, 3), (0, 0, 255), np.uint8) for w, h in [(1, 1), (1280, 720)]]
+    frames.append(np.clip(rng.normal((0, 0, 250), 4, (360, 640, 3)), 0, 255).astype(np.uint8))
+    for frame in frames:
+        result = runner.process_frame(Frame("flat", 0, None, frame))
+        assert result.detections == [] and result.fields["proceed"] is False, frame[0, 0]
+
+
+YOLOX_DIR = SHARED / "models" / "yolox-nano"
+
+
+@pytest.mark.skipif(not (YOLOX_DIR / "yolox_nano.onnx").is_file(), reason=f"{YOLOX_DIR} absent")
+@pytest.mark.parametrize("pipeline", ["person-yolox", "person-aerial", "person-hog"])
+def test_the_other_person_pipelines_see_nobody_in_flat_frames(
+        monkeypatch: pytest.MonkeyPatch, pipeline: str) -> None:
+    monkeypatch.setenv("AEROVIS_MODELS", str(YOLOX_DIR))
+    path = REPO / "pipelines" / f"{pipeline}.yaml"
+    runner = PipelineRunner(load_pipeline_text(path.read_text(), str(path), path.parent))
+    for colour in [*_COLOURS[::7], (0, 0, 255), (0, 0, 0), (255, 255, 255)]:
+        frame = np.full((360, 640, 3), colour, np.uint8)
+        assert runner.process_frame(Frame("flat", 0, None, frame)).detections == [], colour
