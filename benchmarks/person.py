@@ -3,8 +3,9 @@
     python benchmarks/person.py [--frames 150]
 
 On the sample clip's frames resized to 640x360 and 1280x720, times the `person` pipeline
-(SSDLite-MobileNetV2, whole frame), `person-aerial` (3x3 tiles), `person-hog`, and a bare
-loop doing blobFromImage + forward of the same network on the same frames, in the same run.
+(SSDLite-MobileNetV2, whole frame), `person-hog`, and a bare loop doing blobFromImage +
+forward of the same network on the same frames, in the same run. The YOLOX pipelines
+(`person-yolox`, `person-aerial`) are timed by person_accuracy.py, with each backend.
 The report saw 15 to 25 frames/s for SSD-MobileNet and about 5 for HOG; the goal is 25
 frames/s at 640x360 without tiling on 2 cores.
 """
@@ -57,7 +58,7 @@ def main() -> None:
     profile = load_profile("ssdlite-person", REPO)
     net = load_net(profile, REPO)
     runners = {name: PipelineRunner(load_pipeline_file(resolve_pipeline(name)))
-               for name in ("person", "person-aerial", "person-hog")}
+               for name in ("person", "person-hog")}
     print(f"{os.cpu_count()} cores, OpenCV {cv2.__version__}, {cv2.getNumThreads()} threads")
     for size in ((640, 360), (1280, 720)):
         frames = clip_frames(args.frames, size)

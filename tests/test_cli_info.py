@@ -83,7 +83,7 @@ def test_code_is_ruff_clean() -> None:
 
 def test_ci_runs_the_readmes_test_command() -> None:
     readme = (REPO / "README.md").read_text()
-    command = next(line for line in readme.splitlines() if line.startswith("pip install '.[test]'"))
+    command = next(line for line in readme.splitlines() if line.startswith("pip install '.[test"))
     assert command in (REPO / ".ci" / "run").read_text().splitlines()
 
 

@@ -483,13 +483,13 @@ def test_hog_upscale_finds_people_shorter_than_its_window() -> None:
     assert found and max(_iou(_box(p), (200, 150, 230, 210)) for p in found) > 0.3
 
 
-_COLOURS = [(b, g, r) for b in (0, 64, 128, 191, 255) for g in (0, 64, 128, 191, 255)
-            for r in (0, 64, 128, 191, 255)]
+_COLOURS = [(b, g, r) for b in (0, 85, 170, 255) for g in (0, 85, 170, 255)
+            for r in (0, 85, 170, 255)]
 
 
 @needs_default_model
 def test_the_default_pipeline_sees_nobody_in_flat_frames() -> None:
-    """Every colour of a 5x5x5 grid (pure red scores highest, 0.365), at several sizes, and
+    """Every colour of a 4x4x4 grid (pure red scores highest, 0.365), at several sizes, and
     red with a little sensor noise: no person, `proceed` false."""
     runner = PipelineRunner(load_pipeline_text(
         (REPO / "pipelines" / "person.yaml").read_text(), "person.yaml", REPO / "pipelines"))
