@@ -332,3 +332,38 @@ def test_person_aerial_on_real_drone_photos_beats_the_whole_frame(yolox_on_path:
     whole = _score(_shipped("person-yolox"), "aerial")
     assert sliced.recall >= whole.recall + 0.15 and sliced.precision >= 0.7, vars(sliced)
     assert _score(_shipped("person-aerial"), "none").false == 0
+
+
+class _CountingNetwork:
+    """Wraps a network and counts its passes."""
+
+    def __init__(self, inner) -> None:
+        self.inner, self.passes = inner, 0
+
+    def run(self, blob: np.ndarray):
+        self.passes += 1
+        return self.inner.run(blob)
+
+
+@pytest.mark.parametrize(("options", "passes", "found"), [
+    ("slice_px: 64", 1 + 6, 6),       # whole frame + 3x2 slices; its box joins one slice's
+    ("slice_px: 64, whole_frame: false", 6, 6),
+    ("slice_px: 64, slices_when: nothing_found", 1, 1),   # the whole frame found someone
+    ("slice_px: 64, min_box_px: 100", 7, 0),              # every box is under 100 px
+])
+def test_slice_passes_and_minimum_box(tmp_path: Path, options: str, passes: int,
+                                      found: int) -> None:
+    """A constant network that sees one 16x32 px person at the same input place in any
+    image: one person per slice, and one in the whole 160x96 frame (at 2.5x, 40x80 px)."""
+    rows = _yolox_rows()
+    rows[0, 27, :7] = [0.5, 0.5, math.log(2), math.log(4), 0.9, 0.8, 0.1]
+    _onnx_constant_model(tmp_path / "yolox.onnx", rows)
+    profile = _yolox_profile(tmp_path, "letterbox")
+    runner = _runner(f"dnn_detect: {{profile: {profile.name}, confidence: 0.5, "
+                     f"classes: [person], backend: opencv, {options}}}", tmp_path)
+    stage = runner.spec.stages[0]
+    counter = _CountingNetwork(stage._net)  # type: ignore[attr-defined]
+    stage._net = counter  # type: ignore[attr-defined]
+    boxes = _boxes(runner, np.zeros((96, 160, 3), np.uint8))
+    assert counter.passes == passes
+    assert len(boxes) == found
