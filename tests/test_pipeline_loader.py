@@ -137,10 +137,25 @@ def test_wrapping_hue_range_is_accepted() -> None:
     assert spec.stages[0].params.ranges == [[[175, 100, 20], [5, 255, 255]]]
 
 
-def test_shipped_pipelines_all_validate() -> None:
+def test_shipped_pipelines_all_validate(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every shipped pipeline loads; those whose model files a user fetches or brings get
+    them on the search path: the shared YOLOX-Nano copy and a test-built Caffe SSD."""
+    import numpy as np
+    from test_person import _caffe_constant_model
+
+    _caffe_constant_model(tmp_path, np.array([[0, 15, 0.9, 0.1, 0.1, 0.2, 0.2]]))
+    (tmp_path / "net.caffemodel").rename(tmp_path / "MobileNetSSD_deploy.caffemodel")
+    (tmp_path / "net.prototxt").rename(tmp_path / "MobileNetSSD_deploy.prototxt")
+    yolox = Path(__file__).resolve().parents[1].parent / "shared" / "models" / "yolox-nano"
+    monkeypatch.setenv("AEROVIS_MODELS", f"{tmp_path}:{yolox}")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     shipped = shipped_pipelines()
     assert {"red-obstacle", "red-obstacle-paper"} <= set(shipped)
     for name, path in shipped.items():
+        if "yolox" in path.read_text() and not (yolox / "yolox_nano.onnx").is_file():
+            with pytest.raises(PipelineError, match="model file not found"):
+                load_pipeline_file(path)
+            continue
         spec = load_pipeline_file(path)
         assert spec.name == name
         assert spec.description
