@@ -175,3 +175,12 @@ def test_install_of_random_bytes_or_another_layout_exits_3(cli, cache: Path,
     assert not cache.exists()
     missing = cli("models", "install", "yolox-nano", tmp_path / "nope.onnx")
     assert missing.code == 3 and "is not a file" in _one_error(missing.stderr)
+
+
+def test_install_of_a_two_file_model_points_at_the_search_path(cli, cache: Path,
+                                                              tmp_path: Path) -> None:
+    weights = tmp_path / "MobileNetSSD_deploy.caffemodel"
+    weights.write_bytes(b"\x0a\x03abc")
+    result = cli("models", "install", "mobilenet-ssd-voc", weights)
+    assert result.code == 2
+    assert "put both files in a folder on AEROVIS_MODELS" in _one_error(result.stderr)

@@ -147,6 +147,10 @@ def _download(url: str, handle: int, progress: Progress | None) -> str:
 def install(profile: ModelProfile, source: Path) -> Installed:
     """Copy `source` into the cache as the profile's model, after checking it is one."""
     target = _target(profile)
+    if profile.config is not None:
+        raise UsageError(f"{profile.name} needs two files ({profile.model}, {profile.config}); "
+                         "install copies one-file models",
+                         "put both files in a folder on AEROVIS_MODELS")
     if not source.is_file():
         raise InputError(f"{source} is not a file", "give the path of the model file")
     what = not_a_model(source, binary=True)
