@@ -347,6 +347,18 @@ def test_a_caffemodel_that_is_not_one_gives_one_line(tmp_path: Path, content: by
     assert f"net.caffemodel is not a Caffe model: it is {what}" in line
 
 
+def test_a_prototxt_that_is_a_web_page_gives_one_line(tmp_path: Path) -> None:
+    _caffe_constant_model(tmp_path, np.array([[0, 15, 0.9, 0.1, 0.1, 0.2, 0.2]]))
+    (tmp_path / "net.prototxt").write_text("<!DOCTYPE html>\n<html><body>GitHub</body></html>")
+    (tmp_path / "p.yaml").write_text("version: 1\nstages:\n  - dnn_detect: {profile: "
+                                     "mobilenet-ssd-voc, model: net.caffemodel, config: "
+                                     "net.prototxt}\n")
+    result = run_process("validate", tmp_path / "p.yaml")
+    assert result.returncode == 2
+    (line,) = result.stderr.strip().splitlines()
+    assert "net.prototxt is not a config file: it is an HTML page" in line
+
+
 def test_a_caffemodel_of_garbage_bytes_gives_one_line_without_opencv_logs(
         tmp_path: Path) -> None:
     _caffe_constant_model(tmp_path, np.array([[0, 15, 0.9, 0.1, 0.1, 0.2, 0.2]]))
