@@ -84,6 +84,12 @@ def test_the_list_says_for_each_profile_whether_its_file_is_found(cli, cache: Pa
     assert result.code == 0
     assert f"found: {folder / 'yolox_nano.onnx'}" in result.stdout
     assert f"search path: {folder}, {cache}" in result.stdout
+    (folder / "MobileNetSSD_deploy.caffemodel").write_bytes(b"x")
+    rows = {r["name"]: r for r in json.loads(cli("models", "--json").stdout)}
+    assert rows["mobilenet-ssd-voc"]["found"] is False  # the prototxt is still missing
+    (folder / "MobileNetSSD_deploy.prototxt").write_text("name: 'x'\n")
+    rows = {r["name"]: r for r in json.loads(cli("models", "--json").stdout)}
+    assert rows["mobilenet-ssd-voc"]["config_path"] == str(folder / "MobileNetSSD_deploy.prototxt")
 
 
 def test_fetch_downloads_and_verifies_the_pinned_file(cli, cache: Path, served) -> None:

@@ -24,16 +24,19 @@ app = typer.Typer(
 
 
 def _file_state(profile: ModelProfile) -> dict[str, Any]:
-    """Whether the profile's model file is found (and where), or how to get it."""
+    """Whether the profile's model (and config) files are found, where, or how to get them."""
     try:
         path = resolve_file(profile.model, Path.cwd(), profile, "model file")
+        config = resolve_file(profile.config, Path.cwd(), profile, "config file") \
+            if profile.config else None
     except PipelineError:
         hint = obtain_hint(profile)
         if not profile.model.startswith("package:") and profile.download is None:
             hint = ("give model: and config: in the pipeline, or put the files in a folder on "
                     "AEROVIS_MODELS")
-        return {"found": False, "path": None, "how": hint}
-    return {"found": True, "path": str(path), "how": None}
+        return {"found": False, "path": None, "config_path": None, "how": hint}
+    return {"found": True, "path": str(path), "config_path": str(config) if config else None,
+            "how": None}
 
 
 def profile_rows() -> list[dict[str, Any]]:
@@ -48,6 +51,7 @@ def profile_rows() -> list[dict[str, Any]]:
                      "input_size": list(profile.input_size), "resize": profile.resize,
                      "classes": len(profile.classes), "model": profile.model,
                      "config": profile.config, "found": state["found"], "path": state["path"],
+                     "config_path": state["config_path"],
                      "how": state["how"], "description": profile.description,
                      "source": profile.source,
                      "fetch": profile.download.name if profile.download else None})
@@ -71,9 +75,11 @@ def models(
         print(f"  {row['format']}, {row['input_size'][0]}x{row['input_size'][1]} "
               f"({row['resize']}), {row['classes']} classes, decoder {row['decoder']}")
         if row["found"]:
-            print(f"  found: {row['path']}")
+            print(f"  found: {row['path']}"
+                  + (f" and {row['config_path']}" if row["config_path"] else ""))
         else:
-            print(f"  not found ({row['model']}): {row['how']}")
+            files = row["model"] + (f", {row['config']}" if row["config"] else "")
+            print(f"  not found ({files}): {row['how']}")
         if row["source"]:
             print(f"  source: {row['source']}")
     print(f"search path: {describe_search_path()}")
