@@ -328,10 +328,11 @@ def test_person_yolox_on_real_ground_photos(yolox_on_path: None) -> None:
 @needs_yolox
 @needs_people
 def test_person_aerial_on_real_drone_photos_beats_the_whole_frame(yolox_on_path: None) -> None:
-    sliced = _score(_shipped("person-aerial"), "aerial")
+    aerial = _shipped("person-aerial")
+    sliced = _score(aerial, "aerial")
     whole = _score(_shipped("person-yolox"), "aerial")
     assert sliced.recall >= whole.recall + 0.15 and sliced.precision >= 0.7, vars(sliced)
-    assert _score(_shipped("person-aerial"), "none").false == 0
+    assert _score(aerial, "none").false == 0
 
 
 class _CountingNetwork:
