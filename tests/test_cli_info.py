@@ -44,8 +44,8 @@ def test_pipelines_lists_the_shipped_ones(cli) -> None:
     assert "red-obstacle-paper  Seed 000's" in result.stdout
     rows = json.loads(cli("pipelines", "--json").stdout)
     assert [r["name"] for r in rows] == ["entry-points", "entry-points-paper", "person",
-                                         "person-aerial", "person-hog", "red-obstacle",
-                                         "red-obstacle-paper"]
+                                         "person-aerial", "person-hog", "person-paper",
+                                         "person-yolox", "red-obstacle", "red-obstacle-paper"]
 
 
 def test_validate_reports_the_chain(cli) -> None:
@@ -83,7 +83,7 @@ def test_code_is_ruff_clean() -> None:
 
 def test_ci_runs_the_readmes_test_command() -> None:
     readme = (REPO / "README.md").read_text()
-    command = next(line for line in readme.splitlines() if line.startswith("pip install '.[test]'"))
+    command = next(line for line in readme.splitlines() if line.startswith("pip install '.[test"))
     assert command in (REPO / ".ci" / "run").read_text().splitlines()
 
 
@@ -95,4 +95,5 @@ def test_models_lists_the_profiles_and_where_files_come_from(cli) -> None:
     assert set(rows) >= {"ssdlite-person", "mobilenet-ssd-voc", "yolo-fastest-coco",
                          "yolo-fastest-body"}
     assert rows["mobilenet-ssd-voc"]["classes"] == 21
-    assert rows["yolo-fastest-coco"]["files"].startswith("files given in the pipeline")
+    assert rows["yolo-fastest-coco"]["found"] is False
+    assert rows["yolo-fastest-coco"]["how"].startswith("give model: and config: in the pipeline")

@@ -12,7 +12,7 @@ from types import FrameType
 import typer
 
 from aerovis import __version__
-from aerovis.cli import calibrate, detect, info
+from aerovis.cli import calibrate, detect, info, models
 from aerovis.cli import eval as eval_cli
 from aerovis.cli import tune as tune_cli
 from aerovis.cli.console import Terminated, error, silence_stdout
@@ -59,7 +59,7 @@ app.command("calibrate")(calibrate.calibrate)
 app.command("validate")(info.validate)
 app.command("stages")(info.stages)
 app.command("pipelines")(info.pipelines)
-app.command("models")(info.models)
+app.add_typer(models.app, name="models")
 app.command("eval")(eval_cli.eval_command)
 app.command("tune")(tune_cli.tune)
 
