@@ -16,6 +16,8 @@ class ExitCode(IntEnum):
     INTERNAL = 1
     USAGE = 2
     INPUT = 3
+    #: An output could not be written (full disk, no permission): the same code as an input.
+    OUTPUT = 3
     STREAM = 4
     INTERRUPTED = 130
 
@@ -54,6 +56,12 @@ class InputError(AerovisError):
     """An input could not be opened or read (exit 3)."""
 
     exit_code = ExitCode.INPUT
+
+
+class OutputError(AerovisError):
+    """An output could not be opened or written, e.g. a full disk (exit 3)."""
+
+    exit_code = ExitCode.OUTPUT
 
 
 class CalibrationError(AerovisError):

@@ -81,6 +81,7 @@ def run_detect(
         reader: Prefetcher[Any] | Iterator[Any] = (
             iter(source) if live else Prefetcher(source, depth=prefetch_depth)
         )
+        frames_before = stats.frames
         try:
             for frame in reader:
                 result = runner.process_frame(frame)
@@ -102,8 +103,21 @@ def run_detect(
             broken = getattr(source, "broken_frames", 0)
             if broken:
                 warn(f"{source.name}: skipped {broken} broken frame(s) (lost or damaged packets)")
+        if stats.frames == frames_before and not live and not stop_requested():
+            _warn_nothing_selected(source, warn)
         if stop_requested():  # Ctrl-C: stop after the frame in hand, lines complete
             stats.interrupted = True
             break
     stats.seconds = time.perf_counter() - started
     return stats
+
+
+def _warn_nothing_selected(source: Source, warn: Callable[[str], None]) -> None:
+    """A file source that gave no record: say why rather than exit 0 in silence."""
+    selection = getattr(source, "selection", None)
+    start = getattr(selection, "start", 0)
+    if start:
+        total = getattr(source, "frame_count", None) or len(getattr(source, "paths", ()))
+        size = f" of {total} frame(s)" if total else ""
+        warn(f"{source.name}: no frame processed: --start {start} is at or beyond its "
+             f"end{size}")

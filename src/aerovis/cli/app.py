@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import os
 import sys
 import traceback
@@ -11,7 +12,7 @@ import typer
 from aerovis import __version__
 from aerovis.cli import calibrate, detect, info
 from aerovis.cli.console import error, silence_stdout
-from aerovis.errors import AerovisError, ExitCode
+from aerovis.errors import AerovisError, ExitCode, OutputError
 
 
 def _click_usage_error() -> type[Exception]:
@@ -24,7 +25,6 @@ UsageErrorFromClick = _click_usage_error()
 app = typer.Typer(
     name="aerovis",
     help="Drone-camera vision pipelines declared in YAML, writing one JSON line per frame.",
-    no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
     # Plain help at a fixed width: the same text in a terminal, a pipe and cli/reference.md.
@@ -57,11 +57,24 @@ app.command("pipelines")(info.pipelines)
 app.command("models")(info.models)
 
 
+#: errno values that mean the output cannot take more data: the user's disk, not a bug.
+_OUTPUT_FULL = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
+
+
+def _run(command: typer.core.TyperGroup, args: list[str]) -> int:
+    """The command's exit code; stdout is flushed here so that a full disk is reported."""
+    code = command.main(args=args, prog_name="aerovis", standalone_mode=False)
+    sys.stdout.flush()
+    return int(code or 0)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the `aerovis` script: run a command, exit with its documented code."""
     command = typer.main.get_command(app)
+    args = sys.argv[1:] if argv is None else list(argv)
     try:
-        code = command.main(args=argv, prog_name="aerovis", standalone_mode=False)
+        # Plain `aerovis` asks what it can do: the help, on stdout, exit 0.
+        code = _run(command, args or ["--help"])  # type: ignore[arg-type]
     except UsageErrorFromClick as exc:
         ctx = getattr(exc, "ctx", None)
         where = f" (see `{ctx.command_path} --help`)" if ctx else ""
@@ -70,6 +83,8 @@ def main(argv: list[str] | None = None) -> None:
     except typer.Abort:
         code = ExitCode.INTERRUPTED
     except AerovisError as exc:
+        if isinstance(exc, OutputError):
+            silence_stdout()  # what could not be written must not fail again at exit
         error(exc.one_line())
         code = exc.exit_code
     except KeyboardInterrupt:
@@ -78,10 +93,22 @@ def main(argv: list[str] | None = None) -> None:
     except BrokenPipeError:
         silence_stdout()
         code = ExitCode.OK
+    except OSError as exc:
+        if exc.errno not in _OUTPUT_FULL:
+            code = _internal_error(exc)
+        else:
+            silence_stdout()
+            error(f"cannot write the output: {exc.strerror}; free some space or write "
+                  "elsewhere")
+            code = ExitCode.OUTPUT
     except Exception as exc:
-        if os.environ.get("AEROVIS_DEBUG"):
-            traceback.print_exc()
-        error(f"internal error: {type(exc).__name__}: {exc} "
-              "(set AEROVIS_DEBUG=1 for the traceback and please report it)")
-        code = ExitCode.INTERNAL
+        code = _internal_error(exc)
     sys.exit(int(code or 0))
+
+
+def _internal_error(exc: Exception) -> ExitCode:
+    if os.environ.get("AEROVIS_DEBUG"):
+        traceback.print_exc()
+    error(f"internal error: {type(exc).__name__}: {exc} "
+          "(set AEROVIS_DEBUG=1 for the traceback and please report it)")
+    return ExitCode.INTERNAL

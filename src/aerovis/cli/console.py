@@ -38,9 +38,14 @@ class Messages:
 
 
 def silence_stdout() -> None:
-    """After the reader of stdout went away (`| head`), keep Python from complaining at exit."""
+    """After the reader of stdout went away (`| head`) or its disk filled up, keep Python
+    from complaining at exit."""
+    try:
+        target = sys.stdout.fileno()
+    except (OSError, ValueError):  # not a real file (captured in tests): nothing to silence
+        return
     devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, sys.stdout.fileno())
+    os.dup2(devnull, target)
     os.close(devnull)
 
 

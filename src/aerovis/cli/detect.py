@@ -11,7 +11,7 @@ from types import FrameType
 
 import typer
 
-from aerovis.calibration import load_calibration
+from aerovis.calibration import Calibration, load_calibration
 from aerovis.cli.console import (
     FrameProgress,
     Messages,
@@ -21,14 +21,15 @@ from aerovis.cli.console import (
 )
 from aerovis.distance import DistanceOf, constant_distance, load_distance_log
 from aerovis.errors import ExitCode, UsageError
-from aerovis.pipeline.loader import load_pipeline_file
+from aerovis.outputs import is_stdout, refuse_outputs_that_are_inputs
+from aerovis.pipeline.loader import PipelineSpec, load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import DEFAULT_PIPELINE, resolve_pipeline
 from aerovis.run import RunStats, run_detect
 from aerovis.sinks.jsonl import JsonlSink
 from aerovis.sinks.udp import UdpSink
 from aerovis.sources.base import FrameSelection
-from aerovis.sources.resolve import StreamOptions, resolve_inputs
+from aerovis.sources.resolve import StreamOptions, files_read, resolve_inputs
 from aerovis.sources.udp import POLICIES
 
 
@@ -66,8 +67,9 @@ def detect(
     ),
     out: list[str] = typer.Option(
         [], "--out", "-o",
-        help="Write JSON lines to this file instead of stdout; udp://HOST:PORT sends each line "
-        "as a datagram as well. Repeatable.",
+        help="Write JSON lines to this file instead of stdout (`-` is stdout); "
+        "udp://HOST:PORT sends each line as a datagram as well. Repeatable. An output that "
+        "is one of the inputs is refused.",
     ),
     start: int = typer.Option(0, "--start", min=0, help="Skip the first N frames of each input."),
     max_frames: int | None = typer.Option(
@@ -125,6 +127,11 @@ def detect(
     stream = StreamOptions(stream_format=stream_format, policy=live or "latest",  # type: ignore[arg-type]
                            timeout_s=timeout, reconnect=reconnect)
     sources = resolve_inputs(inputs, selection, messages.warn, stream, status=messages.info)
+    _check_distance_is_used(spec, distance_of, camera, messages)
+    read = [*files_read(sources), *(p for p in (spec.path, calibration, distance_log) if p)]
+    refuse_outputs_that_are_inputs(
+        (("--out", Path(o)) for o in out if not o.startswith("udp://") and not is_stdout(o)),
+        read)
     sinks = _open_sinks(out, messages)
     runner = PipelineRunner(spec, profile=profile, distance_of=distance_of)
     stop = _StopFlag()
@@ -149,10 +156,33 @@ def detect(
 
 
 def _open_sinks(outs: list[str], messages: Messages) -> list[JsonlSink | UdpSink]:
-    """File sinks replace stdout; udp:// sinks send datagrams beside whichever is used."""
+    """File sinks (and `-`, stdout) replace stdout; udp:// sinks send datagrams beside
+    whichever is used."""
     datagrams = [UdpSink(o, messages.warn) for o in outs if o.startswith("udp://")]
-    files = [JsonlSink.to_file(Path(o)) for o in outs if not o.startswith("udp://")]
+    named = [o for o in outs if not o.startswith("udp://")]
+    if named.count("-") > 1:
+        raise UsageError("--out - (stdout) is named twice", "give each output once")
+    files = [JsonlSink(sys.stdout) if is_stdout(o) else JsonlSink.to_file(Path(o))
+             for o in named]
     return [*(files or [JsonlSink(sys.stdout)]), *datagrams]
+
+
+def _check_distance_is_used(
+    spec: PipelineSpec, distance_of: DistanceOf | None, camera: Calibration | None,
+    messages: Messages,
+) -> None:
+    """A distance no stage uses would silently give no metric fields: refuse it without a
+    calibration (the likely slip), warn with one (the pipeline has no metric stage)."""
+    if distance_of is None or any(stage.uses_distance() for stage in spec.stages):
+        return
+    if camera is None:
+        raise UsageError(
+            f"--distance and --distance-log need a calibration: pipeline {spec.name!r} gives "
+            "no metric fields without one",
+            "pass --calibration FILE (from `aerovis calibrate`), or drop the distance",
+        )
+    messages.warn(f"pipeline {spec.name!r} has no stage that works in metres; the distance "
+                  "is not used")
 
 
 def _distance_source(

@@ -22,6 +22,8 @@ from aerovis.stages.base import Stage, StageSetup
 
 SUPPORTED_VERSIONS = (1,)
 TOP_LEVEL_KEYS = ("version", "name", "description", "stages")
+#: A pipeline is a short YAML file; anything larger is a wrong path (a video, a log).
+MAX_PIPELINE_BYTES = 1 << 20
 #: Slots every frame starts with.
 INITIAL_SLOTS = frozenset({"image"})
 
@@ -78,12 +80,20 @@ def summarise_pipeline_file(path: Path) -> PipelineSummary:
 def load_pipeline_file(path: Path, calibration: Calibration | None = None) -> PipelineSpec:
     """Read and validate a pipeline file; `calibration` is the command line's, if any."""
     try:
+        if path.is_file() and path.stat().st_size > MAX_PIPELINE_BYTES:
+            raise PipelineError(
+                f"{path} is {path.stat().st_size / 2**20:.1f} MiB, too large for a pipeline file",
+                "a pipeline is a short YAML file; check that --pipeline names the right file",
+            )
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise PipelineError(
             f"pipeline file not found: {path}",
             "give a path to a YAML file or a shipped name (see `aerovis pipelines`)",
         ) from None
+    except UnicodeDecodeError:
+        raise PipelineError(f"pipeline file {path} is not UTF-8 text (a video or an image?)",
+                            "give the pipeline's YAML file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise PipelineError(f"cannot read pipeline file {path}: {exc}") from None
     return load_pipeline_text(text, filename=str(path), base_dir=path.resolve().parent,

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import glob
+import os
+import stat
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,9 +57,30 @@ def resolve_inputs(
             sources.append(_file_source(text, path, selection))
         elif _GLOB_CHARS & set(text):
             sources.extend(_glob_sources(text, selection, warn))
+        elif path.exists():
+            raise InputError(f"{text} is {_kind_of(path)}, not a video, image or folder",
+                             "give a file, a folder of images or a quoted glob")
+        elif text == "-":
+            raise UsageError("aerovis does not read video from stdin (-)",
+                             "save the stream to a file, or send it to a udp:// port")
         else:
             raise InputError(f"no such file or folder: {text}", "check the path")
     return sources
+
+
+def _kind_of(path: Path) -> str:
+    """What a path that is neither a regular file nor a folder is, in words."""
+    info = path.stat()
+    if stat.S_ISCHR(info.st_mode):
+        return "a character device" + (" (it is always empty)" if path.resolve() ==
+                                       Path(os.devnull).resolve() else "")
+    if stat.S_ISBLK(info.st_mode):
+        return "a block device"
+    if stat.S_ISFIFO(info.st_mode):
+        return "a pipe (aerovis needs a file it can seek in)"
+    if stat.S_ISSOCK(info.st_mode):
+        return "a socket"
+    return "not a regular file"
 
 
 def _file_source(text: str, path: Path, selection: FrameSelection) -> Source:
@@ -105,3 +128,14 @@ def _glob_sources(
     sources: list[Source] = [ImageSequenceSource(pattern, images, selection)] if images else []
     sources.extend(VideoSource(p, selection) for p in videos)
     return sources
+
+
+def files_read(sources: list[Source]) -> list[Path]:
+    """Every file the sources will read (for refusing an output that would overwrite one)."""
+    files: list[Path] = []
+    for source in sources:
+        if isinstance(source, ImageSequenceSource):
+            files.extend(source.paths)
+        elif isinstance(source, VideoSource):
+            files.append(source.path)
+    return files

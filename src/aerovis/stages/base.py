@@ -100,6 +100,11 @@ class Stage:
         """Slots this instance writes (may depend on its parameters)."""
         return self.writes
 
+    def uses_distance(self) -> bool:
+        """Whether this stage reads each frame's distance (`--distance`, `--distance-log`);
+        metric stages that have a calibration do."""
+        return False
+
     def reset(self) -> None:
         """Forget what earlier frames left behind; called at the start of every source."""
 

@@ -94,6 +94,9 @@ class Contours(Stage):
                 low = metric if low is None else max(low, metric)
         return low
 
+    def uses_distance(self) -> bool:
+        return self._scale is not None
+
     def process(self, ctx: FrameContext) -> None:
         p: ContoursParams = self.params
         image = getattr(ctx, p.on)

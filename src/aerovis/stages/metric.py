@@ -108,6 +108,9 @@ class MetricArea(Stage):
                 return estimate
         return math.tan(math.radians(p.wall_yaw_deg))
 
+    def uses_distance(self) -> bool:
+        return self._scale is not None
+
     def process(self, ctx: FrameContext) -> None:
         if self._scale is None:
             return

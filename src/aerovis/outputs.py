@@ -1,0 +1,74 @@
+"""Output paths a command may write: never one of its inputs, never the same file twice.
+
+Every command that writes files (detect `--out`, calibrate `--out`, annotate, report) calls
+`refuse_outputs_that_are_inputs` before it opens anything for writing, so a slip such as
+`aerovis detect v.png --out v.png` cannot truncate the input it was about to read. Paths are
+compared as files, not as text: `./v.png` and `v.png`, a symlink and its target, and two hard
+links to one inode are the same file.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+from aerovis.errors import UsageError
+
+#: The conventional name for "standard output" where a file name is expected.
+STDOUT_NAME = "-"
+
+
+def is_stdout(text: str) -> bool:
+    """Whether an output argument means standard output (`-`)."""
+    return text == STDOUT_NAME
+
+
+def _identity(path: Path) -> tuple[int, int] | None:
+    """(device, inode) of an existing file, following symlinks; None if it does not exist."""
+    try:
+        info = os.stat(path)
+    except (OSError, ValueError):
+        return None
+    return info.st_dev, info.st_ino
+
+
+def _real(path: Path) -> Path:
+    """The absolute path with symlinks resolved as far as they exist."""
+    return Path(os.path.realpath(path))
+
+
+def same_file(first: Path, second: Path) -> bool:
+    """Whether two paths name one file: the same inode if both exist, else the same real
+    path (a symlink to a file not yet created still points at that file)."""
+    one, two = _identity(first), _identity(second)
+    if one is not None and two is not None:
+        return one == two
+    return _real(first) == _real(second)
+
+
+def refuse_outputs_that_are_inputs(
+    outputs: Iterable[tuple[str, Path]], inputs: Iterable[Path]
+) -> None:
+    """Raise UsageError (exit 2) if an output is one of the inputs or repeats another output.
+
+    `outputs` pairs each path with the option that named it (`--out`), for the message.
+    Call it before opening any output: checking after truncating would be too late.
+    """
+    inputs = list(inputs)
+    seen: list[tuple[str, Path]] = []
+    for option, path in outputs:
+        for source in inputs:
+            if same_file(path, source):
+                also = "" if str(source) == str(path) else f" (it is {source})"
+                raise UsageError(
+                    f"{option} {path} is one of the inputs{also}; writing it would destroy it",
+                    f"give {option} another file name",
+                )
+        for other_option, other in seen:
+            if same_file(path, other):
+                raise UsageError(
+                    f"{option} {path} is named twice (also as {other_option} {other})",
+                    "give each output once",
+                )
+        seen.append((option, path))
