@@ -57,29 +57,6 @@ def test_ambiguous_pictures_are_refused_and_roi_resolves_them(cli, tmp_path) -> 
     assert load_calibration(tmp_path / "b.yaml").source["bbox"][0] >= 790
 
 
-@pytest.mark.parametrize(
-    ("args", "code", "message"),
-    [
-        ([SAMPLES / "facades" / "plain-bare-3m.jpg", "--area", "0.22", "--dist", "1"], 2,
-         "found no object"),
-        ([REFERENCE, "--area", "0", "--dist", "1"], 2, "--area must be a positive number"),
-        ([REFERENCE, "--area", "0.22", "--dist", "-1"], 2, "--dist must be a positive number"),
-        ([REFERENCE, "--area", "0.22"], 2, "give --area and --dist"),
-        (["missing.jpg", "--area", "0.22", "--dist", "1"], 3, "no such image"),
-        ([REFERENCE, "--area", "0.22", "--dist", "1", "--roi", "1,2,3"], 2, "--roi must be"),
-        ([REFERENCE, "--chessboard", "9x6"], 2, "needs --square-m"),
-        ([REFERENCE, "--chessboard", "nine", "--square-m", "0.025"], 2, "--chessboard must be"),
-        ([REFERENCE, "--chessboard", "9x6", "--square-m", "0.025"], 2,
-         "no 9x6 chessboard found"),
-    ],
-)
-def test_bad_calibrate_inputs(cli, tmp_path, args, code, message) -> None:
-    result = cli("calibrate", *args, "--out", tmp_path / "c.yaml")
-    assert result.code == code, result.stderr
-    assert message in result.stderr and result.stderr.count("\n") == 1
-    assert result.stdout == ""
-
-
 def _chessboard_views(folder: Path, matrix: np.ndarray, square_m: float) -> list[Path]:
     """Pictures of a 9x6-corner board in several poses, rendered with `matrix`."""
     px = 40  # board texture pixels per square
@@ -141,3 +118,44 @@ def test_undistort_uses_a_chessboard_calibration(cli, tmp_path) -> None:
                              + "camera: x\n")
     refused = cli("detect", views[0], "-p", pipeline, "-c", no_distortion)
     assert refused.code == 2 and "distortion coefficients" in refused.stderr
+
+
+def test_chessboard_reports_each_view_and_warns_below_ten_views(cli, tmp_path) -> None:
+    matrix = np.array([[800.0, 0, 640.0], [0, 800.0, 360.0], [0, 0, 1]])
+    views = _chessboard_views(tmp_path, matrix, 0.025)
+    result = cli("calibrate", *views, "--chessboard", "9x6", "--square-m", "0.025",
+                 "--out", tmp_path / "board.yaml")
+    assert result.code == 0, result.stderr
+    for view in views:
+        assert f"{view}: reprojection error " in result.stderr
+    assert "fx 80" in result.stderr and " +/- " in result.stderr
+    assert "warning: 6 views; OpenCV recommends 10 or more" in result.stderr
+    assert "faces the same way" not in result.stderr and "uncertain" not in result.stderr
+    source = load_calibration(tmp_path / "board.yaml").source
+    assert source["tilt_spread_deg"] > 20 and 0 < source["fx_sd_px"] < 16
+
+
+def test_views_of_a_board_facing_one_way_are_flagged(cli, tmp_path) -> None:
+    """Three copies of one view satisfy the minimum but cannot fix the focal length (OpenCV
+    returns about 11600 px for an 800 px camera): the result is written with a warning."""
+    matrix = np.array([[800.0, 0, 640.0], [0, 800.0, 360.0], [0, 0, 1]])
+    first = _chessboard_views(tmp_path, matrix, 0.025)[0]
+    result = cli("calibrate", first, first, first, "--chessboard", "9x6", "--square-m",
+                 "0.025", "--out", tmp_path / "same.yaml")
+    assert result.code == 0, result.stderr
+    assert "warning: the board faces the same way in every view" in result.stderr
+    assert load_calibration(tmp_path / "same.yaml").fx_px > 2000  # the failure it warns of
+
+
+def test_calibrate_keeps_an_existing_file_unless_forced(cli, tmp_path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    default = tmp_path / "calibrations" / "camera-1280x720.yaml"
+    default.parent.mkdir()
+    default.write_text("kept: true\n")
+    refused = cli("calibrate", REFERENCE, "--area", "0.22", "--dist", "1")
+    assert refused.code == 2 and "already exists" in refused.stderr
+    assert "--force" in refused.stderr and default.read_text() == "kept: true\n"
+    forced = cli("calibrate", REFERENCE, "--area", "0.22", "--dist", "1", "--force")
+    assert forced.code == 0, forced.stderr
+    assert load_calibration(default).fx_px == pytest.approx(900, rel=0.01)
+    assert [p.name for p in default.parent.iterdir()] == ["camera-1280x720.yaml"]

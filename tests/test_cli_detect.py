@@ -97,25 +97,6 @@ def test_a_single_image_and_a_glob(cli, tmp_path: Path) -> None:
     assert [Path(r["source"]).name for r in globbed] == ["one.png", "two.png"]
 
 
-@pytest.mark.parametrize(
-    ("make", "message"),
-    [
-        (lambda d: d / "missing.mp4", "no such file or folder"),
-        (lambda d: (d / "empty").mkdir() or d / "empty", "no images in folder"),
-        (lambda d: (d / "x.mp4").write_text("plain text") and d / "x.mp4",
-         "cannot be opened as a video"),
-        (lambda d: str(d / "*.nothing"), "no files match"),
-    ],
-    ids=["missing file", "folder without images", "not a video", "empty glob"],
-)
-def test_unreadable_inputs_exit_3_before_any_output(cli, tmp_path: Path, make, message) -> None:
-    result = cli("detect", CLIP, make(tmp_path))
-    assert result.code == 3
-    assert result.stdout == ""
-    assert result.stderr.startswith("aerovis: error: ") and message in result.stderr
-    assert result.stderr.count("\n") == 1
-
-
 def test_truncated_video_keeps_its_records_warns_and_exits_3(cli, tmp_path: Path) -> None:
     data = CLIP.read_bytes()
     cut = tmp_path / "cut.mp4"
@@ -147,24 +128,6 @@ def test_a_corrupt_image_in_a_folder_is_reported_and_the_rest_processed(
     assert "could not be decoded" in result.stderr and "b.png" in result.stderr
 
 
-@pytest.mark.parametrize(
-    ("args", "message"),
-    [
-        (["rtsp://192.0.2.1/stream"], "rtsp:// is not a source aerovis reads"),
-        (["--stride", "0", "CLIP"], "Invalid value for '--stride'"),
-        (["--max-frames", "many", "CLIP"], "Invalid value for '--max-frames'"),
-        (["--pipeline", "no-such-pipeline", "CLIP"], "no shipped pipeline named"),
-        (["--out", "/nonexistent-dir/x.jsonl", "CLIP"], "cannot write output file"),
-        ([], "Missing argument"),
-    ],
-)
-def test_usage_errors_exit_2(cli, args: list[str], message: str) -> None:
-    result = cli("detect", *[str(CLIP) if a == "CLIP" else a for a in args])
-    assert result.code == 2
-    assert result.stdout == ""
-    assert message in result.stderr and result.stderr.count("\n") == 1
-
-
 def test_profile_prints_each_stage_on_stderr(cli) -> None:
     result = cli("detect", CLIP, "--profile", "--max-frames", "5")
     assert result.code == 0
@@ -189,15 +152,6 @@ def test_a_pipeline_copied_elsewhere_runs_the_same(cli, tmp_path: Path) -> None:
 def test_records_serialise_compactly(cli) -> None:
     line = cli("detect", CLIP, "-q", "--max-frames", "1").stdout.splitlines()[0]
     assert json.loads(line)["frame"] == 0 and line.startswith('{"source": ')
-
-
-def test_quiet_still_reports_an_input_that_broke_off(cli, tmp_path: Path) -> None:
-    cut = tmp_path / "cut.mp4"
-    data = CLIP.read_bytes()
-    cut.write_bytes(data[: len(data) // 2])
-    result = cli("detect", cut, "-q")
-    assert result.code == 3
-    assert result.stderr.startswith("aerovis: error: ") and "truncated" in result.stderr
 
 
 def test_a_truncated_jpeg_is_refused_quietly_and_the_rest_processed(cli, tmp_path) -> None:

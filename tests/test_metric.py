@@ -16,7 +16,7 @@ from aerovis.distance import load_distance_log
 from aerovis.errors import CalibrationError, UsageError
 from aerovis.frame import Frame
 
-from conftest import REPO, SAMPLES
+from conftest import REPO
 
 CALIBRATION = REPO / "calibrations" / "sample-1280x720.yaml"
 F_PX = 900.0
@@ -70,15 +70,6 @@ def test_a_calibration_scales_to_a_smaller_frame_of_the_same_aspect(cli, tmp_pat
     assert detection["area_m2"] == pytest.approx(0.25, rel=0.03)
 
 
-def test_a_calibration_for_another_aspect_ratio_is_refused(cli, tmp_path) -> None:
-    calibration = _calibration_file(tmp_path)
-    picture = tmp_path / "wall.png"
-    cv2.imwrite(str(picture), _square_picture(0.5, 2.0, size=(640, 480)))
-    result = cli("detect", picture, "-p", "entry-points", "-c", calibration, "--distance", "2")
-    assert result.code == 2
-    assert "another aspect ratio" in result.stderr and "Traceback" not in result.stderr
-
-
 def test_passable_compares_the_drone_with_the_opening(cli, tmp_path) -> None:
     calibration = _calibration_file(tmp_path)
     wide = _detect_one(cli, _square_picture(0.5, 2.0), tmp_path, "-c", calibration,
@@ -123,50 +114,6 @@ def test_frames_without_a_distance_get_null_metric_fields_and_one_warning(cli, t
         detection = record["detections"][0]
         assert detection["area_m2"] is None and detection["passable"] is None
     assert "warning: 2 frame(s): no distance for the frame" in result.stderr
-
-
-@pytest.mark.parametrize(
-    ("args", "message"),
-    [
-        (["--distance", "0"], "--distance must be a positive number"),
-        (["--distance", "-2"], "--distance must be a positive number"),
-        (["--distance", "two"], "Invalid value for '--distance'"),
-        (["--distance-log", "MISSING"], "distance log not found"),
-        (["--distance-log", "EMPTY"], "has no entries"),
-        (["--distance-log", "GARBLED"], "needs a number `t` and `distance_m`"),
-        (["--distance-log", "BADJSON"], "invalid JSON"),
-        (["--calibration", "MISSING"], "calibration file not found"),
-        (["--calibration", "NOTCAL"], "is not an aerovis calibration"),
-        (["--calibration", "NOFOCAL"], "is malformed"),
-        (["--calibration", "INFINITE"], "must be positive and finite"),
-        (["--calibration", "BADSOURCE"], "`source` must be a mapping"),
-        (["--distance", "2", "--distance-log", "EMPTY"], "not both"),
-    ],
-)
-def test_bad_metric_inputs_exit_2_with_one_line(cli, tmp_path, args, message) -> None:
-    files = {
-        "MISSING": tmp_path / "missing.yaml",
-        "EMPTY": tmp_path / "empty.csv",
-        "GARBLED": tmp_path / "garbled.csv",
-        "BADJSON": tmp_path / "bad.jsonl",
-        "NOFOCAL": tmp_path / "nofocal.yaml",
-        "NOTCAL": tmp_path / "notcal.yaml",
-        "INFINITE": tmp_path / "infinite.yaml",
-        "BADSOURCE": tmp_path / "badsource.yaml",
-    }
-    files["EMPTY"].write_text("t,distance_m\n")
-    files["GARBLED"].write_text("t,distance_m\nsoon,far\n")
-    files["BADJSON"].write_text('{"t": 0, "distance_m": 2}\n{oops\n')
-    files["NOFOCAL"].write_text("kind: aerovis-calibration\nimage_size: [1280, 720]\n")
-    files["NOTCAL"].write_text("just: text\n")
-    calibration = "kind: aerovis-calibration\nimage_size: [1280, 720]\n"
-    files["INFINITE"].write_text(calibration + "fx_px: .inf\nfy_px: 900\n")
-    files["BADSOURCE"].write_text(calibration + "fx_px: 900\nfy_px: 900\nsource: [1, 2]\n")
-    args = [str(files.get(a, a)) for a in args]
-    result = cli("detect", SAMPLES / "facades" / "plain-2m.jpg", "-p", "entry-points", *args)
-    assert result.code == 2, result.stderr
-    assert message in result.stderr and result.stderr.count("\n") == 1
-    assert result.stdout == ""
 
 
 def test_calibration_round_trips(tmp_path) -> None:

@@ -206,38 +206,6 @@ def test_a_line_too_long_for_a_datagram_is_reported(tmp_path: Path) -> None:
     assert receiver.datagrams == []
 
 
-@pytest.mark.parametrize(
-    ("args", "message"),
-    [
-        (["udp://127.0.0.1"], "malformed stream URL"),
-        (["udp://127.0.0.1:70000"], "outside 1..65535"),
-        (["udp://example:5000"], "is not an IP address"),
-        (["udp://@:PORT", "--live", "sometimes"], "unknown --live policy"),
-        (["udp://@:PORT", "--format", "mkv"], "unknown --format"),
-        ([str(CLIP), "--out", "udp://no-such-host.invalid:9000"], "does not resolve"),
-        ([str(CLIP), "--out", "udp://127.0.0.1"], "malformed --out"),
-    ],
-)
-def test_bad_stream_arguments_exit_2(args: list[str], message: str) -> None:
-    args = [a.replace("PORT", str(free_udp_port())) for a in args]
-    result = subprocess.run([sys.executable, "-m", "aerovis", "detect", *args],
-                            capture_output=True, text=True, timeout=60)
-    assert result.returncode == 2, result.stderr
-    assert message in result.stderr and result.stderr.count("\n") == 1
-
-
-def test_a_port_in_use_is_refused() -> None:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as holder:
-        holder.bind(("127.0.0.1", 0))
-        port = holder.getsockname()[1]
-        result = subprocess.run(
-            [sys.executable, "-m", "aerovis", "detect", f"udp://127.0.0.1:{port}"],
-            capture_output=True, text=True, timeout=60,
-        )
-    assert result.returncode == 3
-    assert f"cannot listen on UDP port {port}" in result.stderr
-
-
 def test_reconnect_brings_a_stream_back_after_a_pause() -> None:
     port = free_udp_port()
     process = _start_aerovis(f"udp://127.0.0.1:{port}", "--timeout", "1.5", "--reconnect", "3",

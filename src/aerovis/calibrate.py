@@ -103,17 +103,59 @@ def parse_board(text: str) -> tuple[int, int]:
     return cols, rows
 
 
+#: cv2.calibrateCamera needs at least this many views to solve for the focal length at all;
+#: fewer give a number that fits the corners exactly (RMS 0) and means nothing.
+MIN_CHESSBOARD_VIEWS = 3
+#: OpenCV's guidance for a calibration that holds up: 10 or more views.
+RECOMMENDED_CHESSBOARD_VIEWS = 10
+#: Boards whose normals differ by less than this leave the focal length undetermined (views
+#: of a board turned only about the optical axis, or moved without tilting, are alike).
+MIN_TILT_SPREAD_DEG = 10.0
+#: A focal length known worse than this share (one standard deviation) is reported.
+MAX_FOCAL_UNCERTAINTY = 0.02
+
+
 @dataclass(frozen=True)
 class ChessboardResult:
     calibration: Calibration
     rms_px: float
     views: int
+    #: Reprojection error of each picture, px, in the order given.
+    per_view_px: list[tuple[str, float]]
+    #: One standard deviation of fx and fy as estimated by OpenCV, px.
+    focal_sd_px: tuple[float, float]
+    #: Largest angle between two views' board normals, degrees.
+    tilt_spread_deg: float
+    #: Why the result may not be trusted (few views, views alike, focal length uncertain).
+    warnings: list[str]
+
+
+def tilt_spread_deg(rotations: list[np.ndarray]) -> float:
+    """The largest angle between the board normals of any two views, degrees."""
+    normals = [cv2.Rodrigues(r)[0][:, 2] for r in rotations]
+    spread = 0.0
+    for i, first in enumerate(normals):
+        for second in normals[i + 1:]:
+            cosine = float(np.clip(np.dot(first, second), -1.0, 1.0))
+            spread = max(spread, float(np.degrees(np.arccos(cosine))))
+    return spread
 
 
 def calibrate_from_chessboards(
     images: list[Path], board: tuple[int, int], square_m: float, camera: str = "camera"
 ) -> ChessboardResult:
-    """Camera matrix and distortion from pictures of a flat chessboard (cv2.calibrateCamera)."""
+    """Camera matrix and distortion from pictures of a flat chessboard (cv2.calibrateCamera).
+
+    Refuses fewer than MIN_CHESSBOARD_VIEWS pictures; warns when there are fewer than OpenCV
+    recommends, when the board was not tilted differently between views, or when OpenCV's own
+    uncertainty of the focal length is large."""
+    if len(images) < MIN_CHESSBOARD_VIEWS:
+        raise UsageError(
+            f"a chessboard calibration needs at least {MIN_CHESSBOARD_VIEWS} pictures, got "
+            f"{len(images)} (one view fits any focal length)",
+            f"take {RECOMMENDED_CHESSBOARD_VIEWS} or more pictures of the board, tilted "
+            "differently in each",
+        )
     if not (np.isfinite(square_m) and square_m > 0):
         raise UsageError(f"--square-m must be a positive number, got {square_m}")
     cols, rows = board
@@ -141,12 +183,44 @@ def calibrate_from_chessboards(
         object_points.append(grid)
         image_points.append(corners)
     assert size is not None
-    rms, matrix, dist, _, _ = cv2.calibrateCamera(object_points, image_points, size, None, None)
+    rms, matrix, dist, rotations, _, sd_intrinsics, _, per_view = cv2.calibrateCameraExtended(
+        object_points, image_points, size, None, None)
+    fx, fy = float(matrix[0, 0]), float(matrix[1, 1])
+    focal_sd = (float(sd_intrinsics.ravel()[0]), float(sd_intrinsics.ravel()[1]))
+    spread = tilt_spread_deg(list(rotations))
     calibration = Calibration(
-        image_size=size, fx_px=float(matrix[0, 0]), fy_px=float(matrix[1, 1]),
+        image_size=size, fx_px=fx, fy_px=fy,
         cx_px=float(matrix[0, 2]), cy_px=float(matrix[1, 2]),
         dist_coeffs=tuple(float(c) for c in dist.ravel()), camera=camera,
         source={"method": "chessboard", "board": f"{cols}x{rows}", "square_m": square_m,
-                "views": len(images), "reprojection_rms_px": round(float(rms), 4)},
+                "views": len(images), "reprojection_rms_px": round(float(rms), 4),
+                "fx_sd_px": round(focal_sd[0], 2), "fy_sd_px": round(focal_sd[1], 2),
+                "tilt_spread_deg": round(spread, 1)},
     )
-    return ChessboardResult(calibration, float(rms), len(images))
+    return ChessboardResult(
+        calibration, float(rms), len(images),
+        [(str(p), float(e)) for p, e in zip(images, per_view.ravel(), strict=True)],
+        focal_sd, spread, _chessboard_warnings(len(images), spread, (fx, fy), focal_sd),
+    )
+
+
+def _chessboard_warnings(
+    views: int, spread_deg: float, focal: tuple[float, float], focal_sd: tuple[float, float]
+) -> list[str]:
+    warnings = []
+    if views < RECOMMENDED_CHESSBOARD_VIEWS:
+        warnings.append(f"{views} views; OpenCV recommends {RECOMMENDED_CHESSBOARD_VIEWS} or "
+                        "more for a calibration that holds up")
+    if spread_deg < MIN_TILT_SPREAD_DEG:
+        warnings.append(
+            f"the board faces the same way in every view (normals within {spread_deg:.1f} "
+            "degrees), which leaves the focal length undetermined; tilt it by 20 to 45 degrees "
+            "in different directions between pictures")
+    uncertain = [(name, sd / f) for name, f, sd in zip(("fx", "fy"), focal, focal_sd,
+                                                       strict=True)
+                 if not (np.isfinite(sd) and sd <= MAX_FOCAL_UNCERTAINTY * f)]
+    if uncertain:
+        shown = ", ".join(f"{name} +/- {share:.1%}" for name, share in uncertain)
+        warnings.append(f"the focal length is uncertain ({shown}); add views at other angles "
+                        "and distances")
+    return warnings

@@ -9,6 +9,7 @@ distance (seed 001's calibration) therefore fixes f = d * sqrt(area_px / area_m2
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -84,8 +85,18 @@ class Calibration:
         return yaml.safe_dump(data, sort_keys=False)
 
     def save(self, path: Path) -> None:
+        """Write the YAML whole or not at all: to a temporary file beside `path`, renamed
+        over it when complete (a device such as /dev/stdout is written directly)."""
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(self.to_yaml(), encoding="utf-8")
+        if path.exists() and not path.is_file():
+            path.write_text(self.to_yaml(), encoding="utf-8")
+            return
+        partial = path.with_name(f".{path.name}.partial")
+        try:
+            partial.write_text(self.to_yaml(), encoding="utf-8")
+            os.replace(partial, path)
+        finally:
+            partial.unlink(missing_ok=True)
 
 
 def load_calibration(path: Path) -> Calibration:

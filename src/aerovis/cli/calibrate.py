@@ -12,7 +12,9 @@ from aerovis.calibrate import (
     parse_board,
     parse_roi,
 )
-from aerovis.errors import UsageError
+from aerovis.cli.console import Messages
+from aerovis.errors import OutputError, UsageError
+from aerovis.outputs import refuse_outputs_that_are_inputs
 from aerovis.pipeline.loader import load_pipeline_file
 from aerovis.pipeline.shipped import resolve_pipeline
 
@@ -46,22 +48,35 @@ def calibrate(
     out: Path | None = typer.Option(
         None, "--out", "-o", help="Calibration file [default: calibrations/CAMERA-WxH.yaml]."
     ),
+    force: bool = typer.Option(False, "--force", help="Overwrite an existing calibration file."),
 ) -> None:
     """Calibrate the camera and write a calibration YAML; its path is printed on stdout.
 
     With --area and --dist (seed 001's method): the pipeline finds the reference object in one
     picture, and its pixel area fixes the focal length through the pinhole model. With
     --chessboard and --square-m: camera matrix and lens distortion from several pictures of a
-    flat chessboard; the reprojection error is printed on stderr.
+    flat chessboard (3 at least, 10 or more recommended); the reprojection error of each and
+    overall is printed on stderr, with a warning when the views leave the focal length
+    uncertain. An existing calibration file is kept unless --force.
     """
+    messages = Messages()
+    if out is not None:
+        _refuse_to_overwrite(out, images, force)
+    report: list[str] = []  # printed once the file is written
+    warnings: list[str] = []
     if chessboard is not None:
         if square_m is None:
             raise UsageError("--chessboard needs --square-m, the size of one square in metres")
         result = calibrate_from_chessboards(images, parse_board(chessboard), square_m, camera)
         calibration = result.calibration
-        typer.echo(f"aerovis: {result.views} views, reprojection error RMS "
-                   f"{result.rms_px:.3f} px, fx {calibration.fx_px:.1f} px, "
-                   f"fy {calibration.fy_px:.1f} px", err=True)
+        report = [f"  {name}: reprojection error {error_px:.3f} px"
+                  for name, error_px in result.per_view_px]
+        fx_sd, fy_sd = result.focal_sd_px
+        report.append(f"{result.views} views, reprojection error RMS {result.rms_px:.3f} px, "
+                      f"fx {calibration.fx_px:.1f} +/- {fx_sd:.1f} px, "
+                      f"fy {calibration.fy_px:.1f} +/- {fy_sd:.1f} px, "
+                      f"board tilted over {result.tilt_spread_deg:.0f} degrees")
+        warnings = result.warnings
     else:
         if area is None or dist is None:
             raise UsageError("give --area and --dist (reference object), or --chessboard")
@@ -72,13 +87,27 @@ def calibrate(
             images[0], area, dist, spec, roi=parse_roi(roi) if roi else None, camera=camera
         )
         calibration = reference.calibration
-        typer.echo(f"aerovis: reference {reference.reference.area_px:.0f} px at bbox "
-                   f"{list(reference.reference.bbox)}: focal length {calibration.fx_px:.1f} px",
-                   err=True)
+        report = [f"reference {reference.reference.area_px:.0f} px at bbox "
+                  f"{list(reference.reference.bbox)}: focal length {calibration.fx_px:.1f} px"]
     width, height = calibration.image_size
     path = out or Path("calibrations") / f"{camera}-{width}x{height}.yaml"
+    if out is None:
+        _refuse_to_overwrite(path, images, force)
     try:
         calibration.save(path)
     except OSError as exc:
-        raise UsageError(f"cannot write calibration {path}: {exc.strerror}") from None
+        raise OutputError(f"cannot write calibration {path}: {exc.strerror}",
+                          "check that the folder is writable") from None
+    for line in report:
+        messages.info(line)
+    for warning in warnings:
+        messages.warn(warning)
     print(path)
+
+
+def _refuse_to_overwrite(path: Path, images: list[Path], force: bool) -> None:
+    """Never write over a picture being read; over another calibration only with --force."""
+    refuse_outputs_that_are_inputs([("--out", path)], images)
+    if path.exists() and not force:
+        raise UsageError(f"{path} already exists",
+                         "pass --force to overwrite it, or --out another file")

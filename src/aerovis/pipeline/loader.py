@@ -94,7 +94,7 @@ def load_pipeline_file(path: Path, calibration: Calibration | None = None) -> Pi
     except UnicodeDecodeError:
         raise PipelineError(f"pipeline file {path} is not UTF-8 text (a video or an image?)",
                             "give the pipeline's YAML file") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except OSError as exc:
         raise PipelineError(f"cannot read pipeline file {path}: {exc}") from None
     return load_pipeline_text(text, filename=str(path), base_dir=path.resolve().parent,
                               default_name=path.stem, path=path, calibration=calibration)

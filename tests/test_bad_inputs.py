@@ -1,0 +1,442 @@
+"""The bad-input catalogue: every command, every mistake a user or a script can make.
+
+One row a case: the command line after `aerovis` (`{name}` is a file prepared in the work
+folder, see `_prepare`), the exit code, and a part of the one line that must be printed.
+Every row is also checked for what must never happen: a traceback, more than one line on
+stderr, a partial JSON line on stdout, an input changed or a file half-written. Rows with
+exit 0 are warnings: the run succeeds but must say what surprised it.
+
+To add a case, add a row; to add a prepared file, add it to `_prepare`. Pipeline documents
+are rows of their own (`Pipeline`): the text is written to `x.yaml` and `validate` reads it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shlex
+import shutil
+import socket
+import subprocess
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from aerovis.stages import REGISTRY
+
+from conftest import CLIP, REPO, SAMPLES
+from udp_tools import free_udp_port
+
+SHARED_MODELS = REPO.parent / "shared" / "models"
+
+
+@dataclass(frozen=True)
+class Case:
+    """One bad input: `argv` after `aerovis`, the exit code, a part of the one stderr line."""
+
+    id: str
+    argv: str
+    code: int
+    message: str
+    #: Written to x.yaml in the work folder before the run.
+    yaml: str | None = None
+    #: Where a real process's stdout goes (e.g. /dev/full); None runs the CLI in-process.
+    stdout: str | None = None
+    #: Records written before the failure are allowed on stdout (an input that broke off).
+    partial: bool = False
+    #: A path the case needs ({shared} is ../shared); the case is skipped without it.
+    needs: str | None = None
+
+
+def Pipeline(id: str, text: str, message: str) -> Case:
+    """A pipeline document that `validate` must refuse with `message` (exit 2)."""
+    return Case(f"pipeline: {id}", "validate x.yaml", 2, message, yaml=text)
+
+
+HEAD = "version: 1\nstages:\n  - hsv_mask: {ranges: [[[0, 100, 20], [5, 255, 255]]]}\n"
+TAIL = "  - contours: {}\n  - emit: {}\n"
+BOMB = ("a: &a [x, x, x, x, x, x, x, x, x]\n"
+        + "".join(f"{b}: &{b} [{', '.join([f'*{a}'] * 9)}]\n"
+                  for a, b in zip("abcdefgh", "bcdefghi", strict=True))
+        + "version: 1\nstages: [*i]\n")
+DET = "detect {image} -p entry-points"  # a metric-capable pipeline on a picture
+
+CASES: list[Case] = [
+    # the command line itself
+    Case("root: unknown command", "frobnicate", 2, "No such command 'frobnicate'"),
+    Case("root: unknown option", "--frobnicate", 2, "No such option: --frobnicate"),
+    Case("stages: unknown option", "stages --bogus", 2, "No such option: --bogus"),
+    Case("pipelines: extra argument", "pipelines extra", 2, "unexpected extra argument"),
+    Case("models: unknown option", "models --bogus", 2, "No such option: --bogus"),
+    Case("validate: no pipeline", "validate", 2, "Missing argument 'pipeline'"),
+    Case("calibrate: no picture", "calibrate", 2, "Missing argument 'IMAGE'"),
+    Case("detect: no input", "detect", 2, "Missing argument"),
+    # detect: options
+    Case("detect: stride 0", "detect {clip} --stride 0", 2, "Invalid value for '--stride'"),
+    Case("detect: max-frames not a number", "detect {clip} --max-frames many", 2,
+         "Invalid value for '--max-frames'"),
+    Case("detect: negative start", "detect {clip} --start -1", 2, "Invalid value for '--start'"),
+    Case("detect: timeout 0", "detect {clip} --timeout 0", 2, "Invalid value for '--timeout'"),
+    Case("detect: negative tolerance", "detect {clip} --distance-tolerance -1", 2,
+         "Invalid value for '--distance-tolerance'"),
+    Case("detect: unknown pipeline name", "detect {clip} -p no-such-pipeline", 2,
+         "no shipped pipeline named"),
+    Case("detect: pipeline file missing", "detect {clip} -p missing/p.yaml", 2,
+         "pipeline file not found"),
+    Case("detect: pipeline is a video", "detect {clip} -p ./clip.mp4", 2, "is not UTF-8 text"),
+    Case("detect: pipeline too large", "detect {clip} -p big.yaml", 2, "too large for a pipeline"),
+    Case("detect: anchor bomb pipeline", "detect {clip} -p bomb.yaml", 2, "expands to more than"),
+    # detect: inputs
+    Case("detect: missing file", "detect {clip} missing.mp4", 3, "no such file or folder"),
+    Case("detect: folder without images", "detect {clip} empty", 3, "no images in folder"),
+    Case("detect: folder of notes", "detect notes", 3, "no images in folder"),
+    Case("detect: text named .mp4", "detect {clip} text.mp4", 3, "cannot be opened as a video"),
+    Case("detect: empty .mp4", "detect empty.mp4", 3, "cannot be opened as a video"),
+    Case("detect: empty glob", "detect {clip} '*.nothing'", 3, "no files match"),
+    Case("detect: /dev/null", "detect /dev/null", 3, "/dev/null is a character device"),
+    Case("detect: a named pipe", "detect fifo", 3, "fifo is a pipe"),
+    Case("detect: stdin", "detect -", 2, "does not read video from stdin"),
+    Case("detect: rtsp", "detect rtsp://192.0.2.1/stream", 2, "rtsp:// is not a source"),
+    Case("detect: truncated video", "detect cut.mp4 -q", 3, "truncated or corrupt", partial=True),
+    Case("detect: text named .png", "detect text.png -q", 3, "could not be decoded", partial=True),
+    Case("detect: truncated jpeg", "detect cut.jpg -q", 3, "could not be decoded", partial=True),
+    Case("detect: broken image in a folder", "detect broken -q", 3, "could not be decoded",
+         partial=True),
+    # detect: outputs
+    Case("detect: --out is the input", "detect {image} --out image.png", 2, "one of the inputs"),
+    Case("detect: --out ./input", "detect image.png --out ./image.png", 2, "one of the inputs"),
+    Case("detect: --out a symlink to it", "detect {image} --out link.png", 2,
+         "one of the inputs (it is image.png)"),
+    Case("detect: --out a hard link", "detect {image} --out hard.png", 2, "one of the inputs"),
+    Case("detect: --out an image of a folder", "detect broken --out broken/a.png", 2,
+         "one of the inputs"),
+    Case("detect: --out the pipeline", "detect {clip} -p p.yaml --out p.yaml", 2,
+         "one of the inputs"),
+    Case("detect: --out the calibration", DET + " -c cal.yaml --distance 2 --out cal.yaml", 2,
+         "one of the inputs"),
+    Case("detect: --out twice", "detect {image} --out a.jsonl --out ./a.jsonl", 2, "named twice"),
+    Case("detect: --out - twice", "detect {image} --out - --out -", 2, "named twice"),
+    Case("detect: --out in a missing folder", "detect {image} --out nowhere/x.jsonl", 3,
+         "cannot write output file"),
+    Case("detect: --out a folder", "detect {image} --out outdir", 3, "it is a folder"),
+    Case("detect: --out /dev/full", "detect {image} --out /dev/full", 3,
+         "No space left on device"),
+    Case("detect: stdout on a full disk", "detect {image}", 3, "cannot write to stdout",
+         stdout="/dev/full"),
+    Case("stages: stdout on a full disk", "stages", 3, "No space left", stdout="/dev/full"),
+    Case("detect: --out udp without port", "detect {clip} --out udp://127.0.0.1", 2,
+         "malformed --out"),
+    Case("detect: --out udp host unknown", "detect {clip} --out udp://no-such-host.invalid:9000",
+         2, "does not resolve"),
+    # detect: live stream arguments
+    Case("detect: udp without port", "detect udp://127.0.0.1", 2, "malformed stream URL"),
+    Case("detect: udp port too large", "detect udp://127.0.0.1:70000", 2, "outside 1..65535"),
+    Case("detect: udp host name", "detect udp://example:5000", 2, "is not an IP address"),
+    Case("detect: unknown --live", "detect udp://@:{port} --live sometimes", 2,
+         "unknown --live policy"),
+    Case("detect: unknown --format", "detect udp://@:{port} --format mkv", 2, "unknown --format"),
+    Case("detect: udp port in use", "detect udp://127.0.0.1:{busy_port}", 3,
+         "cannot listen on UDP port"),
+    # detect: metric inputs
+    Case("detect: distance without calibration", DET + " --distance 2", 2,
+         "need a calibration"),
+    Case("detect: distance log without calibration", DET + " --distance-log log.csv", 2,
+         "need a calibration"),
+    Case("detect: distance 0", DET + " -c cal.yaml --distance 0", 2,
+         "--distance must be a positive number"),
+    Case("detect: negative distance", DET + " -c cal.yaml --distance -2", 2,
+         "--distance must be a positive number"),
+    Case("detect: distance not a number", DET + " --distance two", 2,
+         "Invalid value for '--distance'"),
+    Case("detect: distance and log", DET + " --distance 2 --distance-log empty.csv", 2,
+         "not both"),
+    Case("detect: distance log missing", DET + " --distance-log missing.csv", 2,
+         "distance log not found"),
+    Case("detect: distance log empty", DET + " --distance-log empty.csv", 2, "has no entries"),
+    Case("detect: distance log garbled", DET + " --distance-log garbled.csv", 2,
+         "needs a number `t` and `distance_m`"),
+    Case("detect: distance log bad JSON", DET + " --distance-log bad.jsonl", 2, "invalid JSON"),
+    Case("detect: calibration missing", DET + " -c missing.yaml", 2,
+         "calibration file not found"),
+    Case("detect: not a calibration", DET + " -c notcal.yaml", 2, "is not an aerovis calibration"),
+    Case("detect: calibration without focal", DET + " -c nofocal.yaml", 2, "is malformed"),
+    Case("detect: infinite focal length", DET + " -c infinite.yaml", 2,
+         "must be positive and finite"),
+    Case("detect: calibration source a list", DET + " -c badsource.yaml", 2,
+         "`source` must be a mapping"),
+    Case("detect: calibration of another aspect", "detect four-three.png -p entry-points "
+         "-c cal.yaml --distance 2", 2, "another aspect ratio"),
+    # detect: surprises that are warnings (exit 0)
+    Case("detect: start beyond the end", "detect {clip} --start 100000", 0,
+         "--start 100000 is at or beyond its end of 150 frame(s)"),
+    Case("detect: distance unused", "detect {image} -c cal.yaml --distance 2", 0,
+         "has no stage that works in metres"),
+    Case("detect: bad pipeline", "detect -p x.yaml does-not-matter.mp4", 2,
+         "x.yaml:4: stages[1].morphology.iterations: must be >= 0",
+         yaml=HEAD + "  - morphology: {op: erode, iterations: -1}\n" + TAIL),
+    Case("detect: pipeline with an unknown stage", "detect -p x.yaml does-not-matter.mp4", 2,
+         "unknown stage 'hsvmask'", yaml="version: 1\nstages:\n  - hsvmask: {}\n"),
+    # validate
+    Case("validate: missing file", "validate missing.yaml", 2, "pipeline file not found"),
+    Case("validate: anchor bomb", "validate bomb.yaml", 2, "expands to more than 10000 values"),
+    Case("validate: nested too deeply", "validate deep.yaml", 2, "nested too deeply"),
+    Case("validate: /dev/null", "validate /dev/null", 2, "the file is empty"),
+    Case("validate: calibration missing", "validate red-obstacle -c missing.yaml", 2,
+         "calibration file not found"),
+    Case("validate: dnn model missing", "validate x.yaml", 2, "model file not found",
+         yaml="version: 1\nstages:\n  - dnn_detect: {profile: yolo-fastest-coco, "
+         "model: missing.weights, config: x.cfg}\n"),
+    Case("validate: unknown model profile", "validate x.yaml", 2,
+         "no model profile 'no-such-profile'",
+         yaml="version: 1\nstages:\n  - dnn_detect: {profile: no-such-profile}\n"),
+    Case("validate: bad tiles", "validate x.yaml", 2, "must match",
+         yaml="version: 1\nstages:\n  - dnn_detect: {profile: yolo-fastest-coco, tiles: 3by3}\n"),
+    Case("validate: unknown class", "validate x.yaml", 2, "class 'persn' is not one",
+         needs="{shared}/models/yolo-fastest-1.1/yolo-fastest-1.1.weights",
+         yaml="version: 1\nstages:\n  - dnn_detect: {profile: yolo-fastest-coco, model: "
+         "{yolo}.weights, config: {yolo}.cfg, classes: [persn]}\n"),
+    Case("validate: cfg and weights differ", "validate x.yaml", 2, "the cfg and the weights do "
+         "not match", needs="{shared}/models/yolo-fastest-1.1/yolo-fastest-1.1.weights",
+         yaml="version: 1\nstages:\n  - dnn_detect: {profile: yolo-fastest-coco, model: "
+         "{yolo}.weights, config: {yolo}_body.cfg}\n"),
+    # calibrate
+    Case("calibrate: nothing found", "calibrate bare.jpg --area 0.22 --dist 1 --out c.yaml", 2,
+         "found no object"),
+    Case("calibrate: area 0", "calibrate reference.jpg --area 0 --dist 1 --out c.yaml", 2,
+         "--area must be a positive number"),
+    Case("calibrate: negative distance", "calibrate reference.jpg --area 0.22 --dist -1 "
+         "--out c.yaml", 2, "--dist must be a positive number"),
+    Case("calibrate: no distance", "calibrate reference.jpg --area 0.22 --out c.yaml", 2,
+         "give --area and --dist"),
+    Case("calibrate: two reference pictures", "calibrate reference.jpg bare.jpg --area 0.22 "
+         "--dist 1 --out c.yaml", 2, "takes one picture, got 2"),
+    Case("calibrate: missing picture", "calibrate missing.jpg --area 0.22 --dist 1 --out c.yaml",
+         3, "no such image"),
+    Case("calibrate: text picture", "calibrate text.png --area 0.22 --dist 1 --out c.yaml", 3,
+         "cannot be decoded as an image"),
+    Case("calibrate: bad roi", "calibrate reference.jpg --area 0.22 --dist 1 --roi 1,2,3 "
+         "--out c.yaml", 2, "--roi must be"),
+    Case("calibrate: chessboard without square", "calibrate reference.jpg --chessboard 9x6", 2,
+         "needs --square-m"),
+    Case("calibrate: chessboard not COLSxROWS", "calibrate reference.jpg --chessboard nine "
+         "--square-m 0.025", 2, "--chessboard must be"),
+    Case("calibrate: one chessboard view", "calibrate reference.jpg --chessboard 9x6 "
+         "--square-m 0.025 --out c.yaml", 2, "needs at least 3 pictures, got 1"),
+    Case("calibrate: two chessboard views", "calibrate reference.jpg bare.jpg --chessboard 9x6 "
+         "--square-m 0.025 --out c.yaml", 2, "needs at least 3 pictures, got 2"),
+    Case("calibrate: no chessboard in the views", "calibrate reference.jpg bare.jpg wall.jpg "
+         "--chessboard 9x6 --square-m 0.025 --out c.yaml", 2, "no 9x6 chessboard found"),
+    Case("calibrate: existing default file", "calibrate reference.jpg --area 0.22 --dist 1", 2,
+         "calibrations/camera-1280x720.yaml already exists"),
+    Case("calibrate: existing --out", "calibrate reference.jpg --area 0.22 --dist 1 "
+         "--out cal.yaml", 2, "cal.yaml already exists"),
+    Case("calibrate: --out is the picture", "calibrate reference.jpg --area 0.22 --dist 1 "
+         "--out ./reference.jpg --force", 2, "one of the inputs"),
+    Case("calibrate: --out a folder", "calibrate reference.jpg --area 0.22 --dist 1 "
+         "--out outdir --force", 3, "cannot write calibration outdir"),
+    # pipeline documents (moved here from test_pipeline_loader.py)
+    Pipeline("negative iterations", HEAD + "  - morphology: {op: erode, iterations: -1}\n" + TAIL,
+             "x.yaml:4: stages[1].morphology.iterations: must be >= 0 (got -1)"),
+    Pipeline("wrong type", HEAD + "  - morphology: {op: erode, iterations: two}\n" + TAIL,
+             "x.yaml:4: stages[1].morphology.iterations: must be a whole number (got 'two')"),
+    Pipeline("float for an int", HEAD + "  - morphology: {op: erode, iterations: 2.0}\n" + TAIL,
+             "stages[1].morphology.iterations: must be a whole number (got 2.0)"),
+    Pipeline("hue above 179",
+             "version: 1\nstages:\n  - hsv_mask: {ranges: [[[0, 100, 20], [180, 255, 255]]]}\n"
+             + TAIL, "x.yaml:3: stages[0].hsv_mask.ranges[0][1]: hue must be in 0..179"),
+    Pipeline("saturation above 255", "version: 1\nstages:\n  - hsv_mask:\n      ranges:\n"
+             "        - [[0, 100, 20], [5, 256, 255]]\n" + TAIL,
+             "x.yaml:5: stages[0].hsv_mask.ranges[0][1]: saturation must be in 0..255, got 256"),
+    Pipeline("negative value bound",
+             "version: 1\nstages:\n  - hsv_mask: {ranges: [[[0, 100, -1], [5, 255, 255]]]}\n"
+             + TAIL, "value must be in 0..255, got -1"),
+    Pipeline("bound with two channels",
+             "version: 1\nstages:\n  - hsv_mask: {ranges: [[[0, 100], [5, 255, 255]]]}\n" + TAIL,
+             "stages[0].hsv_mask.ranges[0][0]: must have at least 3 items"),
+    Pipeline("unknown stage", "version: 1\nstages:\n  - hsvmask: {}\n",
+             "x.yaml:3: stages[0]: unknown stage 'hsvmask' (did you mean 'hsv_mask'?); "
+             "valid stages: " + ", ".join(sorted(REGISTRY))),
+    Pipeline("unknown key", HEAD + "  - morphology: {op: erode, iteration: 2}\n" + TAIL,
+             "x.yaml:4: stages[1].morphology: unknown key 'iteration' (did you mean "
+             "'iterations'?); valid keys: op, kernel_px, shape, iterations"),
+    Pipeline("bad choice", HEAD + "  - contours: {keep: biggest}\n  - emit: {}\n",
+             "stages[1].contours.keep: must be one of 'largest', 'top_k' or 'all' (got 'biggest')"),
+    Pipeline("missing required", HEAD + "  - morphology: {iterations: 2}\n" + TAIL,
+             "x.yaml:4: stages[1].morphology.op: is required"),
+    Pipeline("empty stages", "version: 1\nstages: []\n",
+             "x.yaml:2: stages: the pipeline has no stages"),
+    Pipeline("no stages key", "version: 1\nname: x\n", "x.yaml:1: stages: the pipeline has no"),
+    Pipeline("empty file", "", "x.yaml: the file is empty"),
+    Pipeline("only a comment", "# nothing\n", "x.yaml: the file is empty"),
+    Pipeline("not a mapping", "- emit\n", "a pipeline must be a mapping"),
+    Pipeline("invalid YAML", HEAD.rstrip("}\n") + "\n", "x.yaml:4:1: invalid YAML:"),
+    Pipeline("tab indentation", "version: 1\nstages:\n\t- emit\n", "x.yaml:3:1: invalid YAML:"),
+    Pipeline("duplicate key", "version: 1\nversion: 1\nstages: [emit]\n",
+             "x.yaml:2: duplicate key"),
+    Pipeline("recursive alias", "version: 1\nstages: &a [*a]\n", "an alias refers to itself"),
+    Pipeline("anchor bomb", BOMB, "x.yaml: the document expands to more than 10000 values"),
+    Pipeline("no version", "stages: [emit]\n", "missing `version`"),
+    Pipeline("future version", "version: 2\nstages: [emit]\n",
+             "x.yaml:1: version: unsupported version 2"),
+    Pipeline("float version", "version: 1.0\nstages: [emit]\n", "unsupported version 1.0"),
+    Pipeline("unknown top-level key", "version: 1\nsteps: []\n", "x.yaml:2: steps: unknown key"),
+    Pipeline("stage item with two names", "version: 1\nstages:\n  - {contours: {}, emit: {}}\n",
+             "x.yaml:3: stages[0]: each stage"),
+    Pipeline("parameters not a mapping", "version: 1\nstages:\n  - emit: obstacle\n",
+             "stages[0].emit: parameters must be a mapping"),
+    Pipeline("reads before written", "version: 1\nstages:\n  - contours: {}\n  - emit: {}\n",
+             "x.yaml:3: stages[0].contours: reads `mask`, which no earlier stage writes; "
+             "put one of hsv_mask, intensity_mask before it"),
+    Pipeline("nothing emitted", HEAD + "  - contours: {}\n", "no stage writes detections"),
+    Pipeline("max below min area",
+             HEAD + "  - contours: {min_area_px: 50, max_area_px: 10}\n  - emit: {}\n",
+             "stages[1].contours: max_area_px must not be below min_area_px"),
+    Pipeline("saturation range reversed",
+             "version: 1\nstages:\n  - hsv_mask: {ranges: [[[0, 200, 20], [5, 100, 255]]]}\n"
+             + TAIL, "lower saturation and value must not exceed the upper ones"),
+    Pipeline("empty label", HEAD + "  - contours: {}\n  - emit: {label: ''}\n",
+             "stages[2].emit.label"),
+    Pipeline("metric area without calibration", HEAD + "  - contours: {}\n  - metric_area: {}\n"
+             "  - emit: {}\n", "metric_area needs a calibration"),
+]
+
+
+def _write_picture(path: Path, size: tuple[int, int]) -> None:
+    image = np.full((size[1], size[0], 3), 185, np.uint8)
+    cv2.rectangle(image, (size[0] // 3, size[1] // 3), (size[0] // 2, size[1] // 2),
+                  (40, 40, 40), -1)
+    assert cv2.imwrite(str(path), image)
+
+
+def _prepare(folder: Path) -> None:
+    """The files the rows name, all small, in one folder the rows run in."""
+    shutil.copy(CLIP, folder / "clip.mp4")
+    shutil.copy(SAMPLES / "images" / "01-disc-near.png", folder / "image.png")
+    facades = SAMPLES / "facades"
+    for name, target in (("calibration-type1-1m.jpg", "reference.jpg"),
+                         ("plain-bare-3m.jpg", "bare.jpg"), ("plain-2m.jpg", "wall.jpg")):
+        shutil.copy(facades / name, folder / target)
+    shutil.copy(REPO / "calibrations" / "sample-1280x720.yaml", folder / "cal.yaml")
+    shutil.copy(REPO / "pipelines" / "red-obstacle.yaml", folder / "p.yaml")
+    (folder / "link.png").symlink_to("image.png")
+    os.link(folder / "image.png", folder / "hard.png")
+    data = CLIP.read_bytes()
+    (folder / "cut.mp4").write_bytes(data[: len(data) // 2])
+    (folder / "text.mp4").write_text("plain text, not a video\n")
+    (folder / "empty.mp4").write_bytes(b"")
+    (folder / "text.png").write_text("plain text, not an image\n")
+    jpeg = (facades / "plain-2m.jpg").read_bytes()
+    (folder / "cut.jpg").write_bytes(jpeg[: len(jpeg) // 2])
+    (folder / "broken").mkdir()
+    shutil.copy(folder / "image.png", folder / "broken" / "a.png")
+    (folder / "broken" / "b.png").write_bytes(b"\x89PNG broken")
+    (folder / "empty").mkdir()
+    (folder / "notes").mkdir()
+    (folder / "notes" / "flight.txt").write_text("notes\n")
+    (folder / "outdir").mkdir()
+    os.mkfifo(folder / "fifo")
+    _write_picture(folder / "four-three.png", (640, 480))
+    (folder / "bomb.yaml").write_text(BOMB)
+    (folder / "deep.yaml").write_text("[" * 5000 + "]" * 5000 + "\n")
+    (folder / "big.yaml").write_text("# padding\n" * 120_000)
+    calibration = "kind: aerovis-calibration\nimage_size: [1280, 720]\n"
+    (folder / "notcal.yaml").write_text("just: text\n")
+    (folder / "nofocal.yaml").write_text(calibration)
+    (folder / "infinite.yaml").write_text(calibration + "fx_px: .inf\nfy_px: 900\n")
+    (folder / "badsource.yaml").write_text(calibration + "fx_px: 900\nfy_px: 900\nsource: [1]\n")
+    (folder / "log.csv").write_text("t,distance_m\n0,2.0\n")
+    (folder / "empty.csv").write_text("t,distance_m\n")
+    (folder / "garbled.csv").write_text("t,distance_m\nsoon,far\n")
+    (folder / "bad.jsonl").write_text('{"t": 0, "distance_m": 2}\n{oops\n')
+    (folder / "calibrations").mkdir()
+    (folder / "calibrations" / "camera-1280x720.yaml").write_text("kept: true\n")
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    folder = tmp_path_factory.mktemp("bad-inputs")
+    _prepare(folder)
+    yield folder
+
+
+@pytest.fixture(scope="module")
+def busy_port() -> Iterator[int]:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as holder:
+        holder.bind(("127.0.0.1", 0))
+        yield holder.getsockname()[1]
+
+
+def _snapshot(folder: Path) -> dict[Path, str]:
+    """Content hash of every regular file (not the fifo, which would block a read)."""
+    return {p: hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in folder.rglob("*") if p.is_file() and not p.is_symlink()}
+
+
+def _assert_complete_lines(text: str, where: str) -> None:
+    assert text == "" or text.endswith("\n"), f"{where} ends in a partial line"
+    for line in text.splitlines():
+        json.loads(line)
+
+
+def _argv(case: Case, busy: int) -> list[str]:
+    names = {"clip": "clip.mp4", "image": "image.png", "port": str(free_udp_port()),
+             "busy_port": str(busy), "shared": str(REPO.parent / "shared")}
+    return [token.format(**names) for token in shlex.split(case.argv)]
+
+
+def _run(case: Case, argv: list[str], cli) -> tuple[int, str, str]:
+    if case.stdout is None:
+        result = cli(*argv)
+        return result.code, result.stdout, result.stderr
+    with open(case.stdout, "w") as stdout:
+        process = subprocess.run([sys.executable, "-m", "aerovis", *argv], stdout=stdout,
+                                 stderr=subprocess.PIPE, text=True, timeout=120,
+                                 env={**os.environ, "NO_COLOR": "1"})
+    return process.returncode, "", process.stderr
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+def test_bad_input(case: Case, work: Path, busy_port: int, cli, monkeypatch) -> None:
+    if case.needs and not Path(case.needs.format(shared=REPO.parent / "shared")).exists():
+        pytest.skip(f"{case.needs} is absent")
+    monkeypatch.chdir(work)
+    if case.yaml is not None:
+        yolo = REPO.parent / "shared" / "models" / "yolo-fastest-1.1" / "yolo-fastest-1.1"
+        (work / "x.yaml").write_text(case.yaml.replace("{yolo}", str(yolo)))
+    before = _snapshot(work)
+    try:
+        code, stdout, stderr = _run(case, _argv(case, busy_port), cli)
+        after = _snapshot(work)
+    finally:
+        (work / "x.yaml").unlink(missing_ok=True)
+    assert "Traceback" not in stderr, stderr
+    assert code == case.code, stderr
+    lines = stderr.splitlines()
+    if case.code == 0:
+        warnings = [line for line in lines if line.startswith("aerovis: warning: ")]
+        assert any(case.message in line for line in warnings), stderr
+    else:
+        assert len(lines) == 1, stderr
+        assert lines[0].startswith("aerovis: error: ") and case.message in lines[0], stderr
+    _assert_complete_lines(stdout, "stdout")
+    if case.code != 0 and not case.partial:
+        assert stdout == "", "a refused run wrote records"
+    changed = [p for p, digest in before.items() if after.get(p) != digest]
+    assert not changed, f"inputs changed: {changed}"
+    for new in set(after) - set(before):
+        assert new.suffix == ".jsonl", f"wrote {new}"
+        _assert_complete_lines(new.read_text(), str(new))
+        new.unlink()
+
+
+def test_the_catalogue_covers_every_command() -> None:
+    commands = {c.argv.split()[0] for c in CASES if not c.argv.startswith("-")}
+    assert {"detect", "calibrate", "validate", "stages", "pipelines", "models"} <= commands
+    assert len(CASES) >= 50
+    assert len({c.id for c in CASES}) == len(CASES), "ids must be unique"
