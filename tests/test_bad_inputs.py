@@ -182,6 +182,8 @@ CASES: list[Case] = [
          yaml=HEAD + "  - morphology: {op: erode, iterations: -1}\n" + TAIL),
     Case("detect: pipeline with an unknown stage", "detect -p x.yaml does-not-matter.mp4", 2,
          "unknown stage 'hsvmask'", yaml="version: 1\nstages:\n  - hsvmask: {}\n"),
+    Case("detect: frame smaller than HOG's window", "detect small.png -p person-hog", 0,
+         "frame smaller than HOG's 64x128 window"),
     # validate
     Case("validate: missing file", "validate missing.yaml", 2, "pipeline file not found"),
     Case("validate: anchor bomb", "validate bomb.yaml", 2, "expands to more than 10000 values"),
@@ -342,6 +344,7 @@ def _prepare(folder: Path) -> None:
     (folder / "outdir").mkdir()
     os.mkfifo(folder / "fifo")
     _write_picture(folder / "four-three.png", (640, 480))
+    _write_picture(folder / "small.png", (128, 72))
     (folder / "bomb.yaml").write_text(BOMB)
     (folder / "deep.yaml").write_text("[" * 5000 + "]" * 5000 + "\n")
     (folder / "big.yaml").write_text("# padding\n" * 120_000)

@@ -17,6 +17,7 @@ import socket
 import subprocess
 import sys
 import time
+import typing
 from collections.abc import Iterator
 from contextlib import contextmanager, redirect_stderr, redirect_stdout
 from pathlib import Path
@@ -26,10 +27,11 @@ import cv2
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from aerovis.cli.app import main
+from aerovis.pipeline.located_yaml import parse_located
 from aerovis.stages import REGISTRY
 
 from conftest import CLIP, PIPELINES
@@ -128,8 +130,62 @@ def stage_items(draw: st.DrawFn) -> Any:
     return {name: params}
 
 
+PLAUSIBLE = st.one_of(
+    st.integers(-3, 12), st.integers(0, 100_000), st.floats(-1, 2), st.floats(0, 1e6),
+    st.sampled_from([0, 1, 0.0, 1e-9, 1e9, True, False, None, [], {}, "", "all", "edges"]),
+)
+
+
+def _shipped_documents() -> list[dict[str, Any]]:
+    documents = []
+    for path in sorted(PIPELINES.glob("*.yaml")):
+        document = parse_located(path.read_text(), path.name).value  # keeps `on:` a key
+        if not any("dnn_detect" in item for item in document["stages"] if isinstance(item, dict)):
+            documents.append(document)  # networks take long to load; their fuzz is elsewhere
+    return documents
+
+
+def _like(field: Any) -> st.SearchStrategy[Any]:
+    """Values of the field's type, often extreme: most pass validation and reach the
+    stages."""
+    if typing.get_origin(field.annotation) is typing.Literal:
+        return st.sampled_from(typing.get_args(field.annotation))
+    default = field.default
+    if isinstance(default, bool):
+        return st.booleans()
+    if isinstance(default, int):
+        return st.one_of(st.integers(-3, 40), st.integers(0, 100_000))
+    if isinstance(default, float):
+        return st.one_of(st.floats(-1, 2), st.floats(0, 1e6), st.just(0.0), st.just(1e-12))
+    return PLAUSIBLE
+
+
+@st.composite
+def tweaked_shipped(draw: st.DrawFn) -> dict[str, Any]:
+    """A shipped pipeline with a few parameters set to odd but plausible values: most of
+    these validate, so the stages run on them."""
+    document = json.loads(json.dumps(draw(st.sampled_from(_shipped_documents()))))
+    stages = document["stages"]
+    for _ in range(draw(st.integers(1, 3))):
+        index = draw(st.integers(0, len(stages) - 1))
+        item = stages[index]
+        name = item if isinstance(item, str) else next(iter(item))
+        params = {} if isinstance(item, str) else dict(item[name] or {})
+        fields = sorted(REGISTRY[name].Params.model_fields)
+        if not fields:
+            continue
+        key = draw(st.sampled_from(fields))
+        field = REGISTRY[name].Params.model_fields[key]
+        params[key] = draw(st.one_of(_like(field), PLAUSIBLE) if draw(st.booleans())
+                           else _like(field))
+        stages[index] = {name: params}
+    return document
+
+
 DOCUMENTS = st.one_of(
     VALUES,
+    tweaked_shipped(),
+    tweaked_shipped(),
     st.fixed_dictionaries(
         {"version": st.one_of(st.just(1), VALUES),
          "stages": st.lists(stage_items(), max_size=7)},
@@ -152,7 +208,7 @@ def fuzz_files(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return folder
 
 
-@budget(120)
+@budget(300)
 @given(document=DOCUMENTS, calibrated=st.booleans())
 def test_random_pipeline_documents_never_crash(fuzz_files: Path, document: Any,
                                                calibrated: bool) -> None:
@@ -161,6 +217,7 @@ def test_random_pipeline_documents_never_crash(fuzz_files: Path, document: Any,
     extra = ["-c", fuzz_files / "cal.yaml", "--distance", "2"] if calibrated else []
     code, stdout, stderr = run_in_process("detect", fuzz_files / "tiny.png", "-p", path,
                                           "-q", *extra)
+    event(f"exit {code}")
     assert_sound(code, stdout, stderr, {0, 2, 3})
     if code != 0:
         assert len(stderr.splitlines()) == 1, stderr
@@ -251,28 +308,29 @@ def _run_damaged(folder: Path, name: str, edits: list[tuple[Any, ...]]) -> None:
         assert not foreign, result.stderr
         return
     code, stdout, stderr = run_in_process("detect", damaged, "-q")
+    event(f"exit {code}")
     assert_sound(code, stdout, stderr, {0, 3})
 
 
-@budget(25)
+@budget(80)
 @given(edits=mutations())
 def test_damaged_mp4(fuzz_files: Path, edits: list[tuple[Any, ...]]) -> None:
     _run_damaged(fuzz_files, "clip.mp4", edits)
 
 
-@budget(25)
+@budget(80)
 @given(edits=mutations())
 def test_damaged_mpeg_ts(fuzz_files: Path, edits: list[tuple[Any, ...]]) -> None:
     _run_damaged(fuzz_files, "clip.ts", edits)
 
 
-@budget(25)
+@budget(80)
 @given(edits=mutations())
 def test_damaged_jpeg(fuzz_files: Path, edits: list[tuple[Any, ...]]) -> None:
     _run_damaged(fuzz_files, "frame.jpg", edits)
 
 
-@budget(20)
+@budget(80)
 @given(name=st.sampled_from(sorted(p.name for p in PIPELINES.glob("*.yaml"))),
        edits=mutations())
 def test_damaged_shipped_pipelines(fuzz_files: Path, name: str,

@@ -160,6 +160,15 @@ class HogDetect(Stage):
 
     def process(self, ctx: FrameContext) -> None:
         p: HogDetectParams = self.params
+        window_w, window_h = self._hog.winSize
+        if ctx.image.shape[1] < window_w or ctx.image.shape[0] < window_h:
+            # OpenCV's detectMultiScale crashes the process on frames smaller than its window
+            # (4.14), and finds nobody there anyway.
+            ctx.warnings.append(f"frame smaller than HOG's {window_w}x{window_h} window: "
+                                "no people searched")
+            if p.proceed:
+                ctx.fields["proceed"] = False
+            return
         stride = (p.win_stride_px, p.win_stride_px)
         rects, weights = self._hog.detectMultiScale(ctx.image, winStride=stride,
                                                     padding=(8, 8), scale=p.scale)
