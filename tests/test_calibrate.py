@@ -159,3 +159,10 @@ def test_calibrate_keeps_an_existing_file_unless_forced(cli, tmp_path, monkeypat
     assert forced.code == 0, forced.stderr
     assert load_calibration(default).fx_px == pytest.approx(900, rel=0.01)
     assert [p.name for p in default.parent.iterdir()] == ["camera-1280x720.yaml"]
+
+
+def test_the_calibrations_readme_names_every_shipped_file() -> None:
+    folder = SAMPLES.parent / "calibrations"
+    readme = (folder / "README.md").read_text()
+    shipped = sorted(p.name for p in folder.glob("*.yaml"))
+    assert shipped and all(f"`{name}`" in readme for name in shipped)

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import resource
+import shutil
 import signal
 import subprocess
 import sys
@@ -15,7 +17,7 @@ import pytest
 from aerovis.errors import UsageError
 from aerovis.outputs import refuse_outputs_that_are_inputs, same_file
 
-from conftest import CLIP, IMAGES, read_jsonl
+from conftest import CLIP, IMAGES, REPO, read_jsonl
 
 
 def test_same_file_compares_files_not_spellings(tmp_path: Path, monkeypatch) -> None:
@@ -87,3 +89,15 @@ def test_plain_aerovis_prints_the_help_and_exits_0(cli) -> None:
     assert result.stdout.startswith("Usage: aerovis [OPTIONS] COMMAND")
     for command in ("detect", "calibrate", "validate", "stages", "pipelines", "models"):
         assert f"  {command} " in result.stdout
+
+
+@pytest.mark.skipif(shutil.which("git") is None or not (REPO / ".git").exists(),
+                    reason="not a git checkout")
+def test_the_readmes_example_outputs_are_ignored_by_git() -> None:
+    readme = (REPO / "README.md").read_text()
+    outputs = set(re.findall(r"--out ([\w./-]+\.jsonl)", readme))
+    outputs.add("calibrations/camera-1280x720.yaml")  # what the calibrate example writes
+    assert "det.jsonl" in outputs
+    for output in sorted(outputs):
+        result = subprocess.run(["git", "check-ignore", "-q", output], cwd=REPO)
+        assert result.returncode == 0, f"{output} is not in .gitignore"
