@@ -66,6 +66,8 @@ class JsonlSink:
                 assert self._stream is not None
                 self._stream.write(line)
                 self._stream.flush()
+        except BrokenPipeError:
+            raise  # the reader went away (`| head`): the CLI ends quietly
         except OSError as exc:
             self.failed = True
             self._cut_back()
