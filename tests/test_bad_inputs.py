@@ -152,6 +152,12 @@ CASES: list[Case] = [
          "--distance must be a positive number"),
     Case("detect: negative distance", DET + " -c cal.yaml --distance -2", 2,
          "--distance must be a positive number"),
+    Case("detect: distance beyond 100 km", DET + " -c cal.yaml --distance 1e308", 2,
+         "--distance must be a positive number of metres up to 100000"),
+    Case("detect: distance log entry beyond 100 km", DET + " -c cal.yaml --distance-log far.csv",
+         2, "distance_m must be > 0 and at most 100000"),
+    Case("detect: focal length below 1 px", DET + " -c tinyfocal.yaml", 2,
+         "focal lengths between 1 and 1e+07 px"),
     Case("detect: distance not a number", DET + " --distance two", 2,
          "Invalid value for '--distance'"),
     Case("detect: distance and log", DET + " --distance 2 --distance-log empty.csv", 2,
@@ -222,6 +228,8 @@ CASES: list[Case] = [
          3, "no such image"),
     Case("calibrate: text picture", "calibrate text.png --area 0.22 --dist 1 --out c.yaml", 3,
          "cannot be decoded as an image"),
+    Case("calibrate: units giving no camera", "calibrate reference.jpg --area 1e-300 "
+         "--dist 1e300 --out c.yaml", 2, "check the units"),
     Case("calibrate: bad roi", "calibrate reference.jpg --area 0.22 --dist 1 --roi 1,2,3 "
          "--out c.yaml", 2, "--roi must be"),
     Case("calibrate: chessboard without square", "calibrate reference.jpg --chessboard 9x6", 2,
@@ -354,6 +362,8 @@ def _prepare(folder: Path) -> None:
     (folder / "infinite.yaml").write_text(calibration + "fx_px: .inf\nfy_px: 900\n")
     (folder / "badsource.yaml").write_text(calibration + "fx_px: 900\nfy_px: 900\nsource: [1]\n")
     (folder / "log.csv").write_text("t,distance_m\n0,2.0\n")
+    (folder / "far.csv").write_text("t,distance_m\n0,2.0\n1,1e300\n")
+    (folder / "tinyfocal.yaml").write_text(calibration + "fx_px: 1e-300\nfy_px: 900\n")
     (folder / "empty.csv").write_text("t,distance_m\n")
     (folder / "garbled.csv").write_text("t,distance_m\nsoon,far\n")
     (folder / "bad.jsonl").write_text('{"t": 0, "distance_m": 2}\n{oops\n')

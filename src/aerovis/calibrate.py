@@ -9,7 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from aerovis.calibration import Calibration
+from aerovis.calibration import Calibration, plausible_focal
 from aerovis.errors import CalibrationError, InputError, UsageError
 from aerovis.frame import Detection, Frame
 from aerovis.pipeline.loader import PipelineSpec
@@ -186,6 +186,11 @@ def calibrate_from_chessboards(
     rms, matrix, dist, rotations, _, sd_intrinsics, _, per_view = cv2.calibrateCameraExtended(
         object_points, image_points, size, None, None)
     fx, fy = float(matrix[0, 0]), float(matrix[1, 1])
+    if not (plausible_focal(fx) and plausible_focal(fy)):
+        raise CalibrationError(
+            f"the chessboards give focal lengths of {fx:.4g} and {fy:.4g} px, not a camera",
+            "take 10 or more pictures of the board, tilted differently in each",
+        )
     focal_sd = (float(sd_intrinsics.ravel()[0]), float(sd_intrinsics.ravel()[1]))
     spread = tilt_spread_deg(list(rotations))
     calibration = Calibration(

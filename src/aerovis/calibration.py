@@ -20,6 +20,15 @@ from aerovis.errors import CalibrationError
 
 KIND = "aerovis-calibration"
 _ASPECT_TOLERANCE = 0.01
+#: Focal lengths outside this range (px) are a mistake (a unit slip), not a camera; the bound
+#: also keeps every metric field finite.
+MIN_FOCAL_PX = 1.0
+MAX_FOCAL_PX = 1e7
+
+
+def plausible_focal(focal_px: float) -> bool:
+    """Finite and within MIN_FOCAL_PX..MAX_FOCAL_PX."""
+    return math.isfinite(focal_px) and MIN_FOCAL_PX <= focal_px <= MAX_FOCAL_PX
 
 
 @dataclass(frozen=True)
@@ -43,6 +52,12 @@ class Calibration:
     ) -> Calibration:
         """The calibration implied by an object of `area_m2` covering `area_px` at `distance_m`."""
         focal = distance_m * math.sqrt(area_px / area_m2)
+        if not plausible_focal(focal):
+            raise CalibrationError(
+                f"{area_px:.0f} px for {area_m2:g} m^2 at {distance_m:g} m give a focal length "
+                f"of {focal:.4g} px, outside {MIN_FOCAL_PX:g}..{MAX_FOCAL_PX:g}",
+                "check the units: --area in square metres, --dist in metres",
+            )
         details = {"method": "reference-object", "area_px": round(area_px, 1),
                    "area_m2": area_m2, "distance_m": distance_m, **source}
         return cls(image_size=image_size, fx_px=focal, fy_px=focal, camera=camera,
@@ -127,9 +142,10 @@ def load_calibration(path: Path) -> Calibration:
             f"calibration {path} is malformed: {type(exc).__name__} {exc}",
             "it needs image_size [w, h], fx_px and fy_px",
         ) from None
-    if width <= 0 or height <= 0 or not all(math.isfinite(f) and f > 0 for f in (fx, fy)):
+    if width <= 0 or height <= 0 or not all(plausible_focal(f) for f in (fx, fy)):
         raise CalibrationError(
-            f"calibration {path}: image size and focal lengths must be positive and finite"
+            f"calibration {path}: image size and focal lengths must be positive and finite, "
+            f"focal lengths between {MIN_FOCAL_PX:g} and {MAX_FOCAL_PX:g} px"
         )
     source = data.get("source") or {}
     if not isinstance(source, dict):

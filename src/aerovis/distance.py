@@ -20,11 +20,20 @@ from aerovis.frame import Frame
 
 DistanceOf = Callable[[Frame], "float | None"]
 
+#: The farthest wall aerovis measures, m: a bound that keeps every metric field finite.
+MAX_DISTANCE_M = 100_000.0
+
+
+def plausible_distance(distance_m: float) -> bool:
+    """Positive, finite and at most MAX_DISTANCE_M metres."""
+    return math.isfinite(distance_m) and 0 < distance_m <= MAX_DISTANCE_M
+
 
 def constant_distance(distance_m: float) -> DistanceOf:
     """Every frame at the same distance."""
-    if not (math.isfinite(distance_m) and distance_m > 0):
-        raise UsageError(f"--distance must be a positive number of metres, got {distance_m}")
+    if not plausible_distance(distance_m):
+        raise UsageError(f"--distance must be a positive number of metres up to "
+                         f"{MAX_DISTANCE_M:.0f}, got {distance_m}")
     return lambda frame: distance_m
 
 
@@ -83,8 +92,9 @@ def load_distance_log(path: Path, tolerance: float | None = None) -> DistanceLog
                 f"distance log {path}, entry {number}: needs a number `{key}` and `distance_m`",
                 f"got {row}",
             ) from None
-        if not (math.isfinite(k) and math.isfinite(d) and d > 0):
-            raise UsageError(f"distance log {path}, entry {number}: distance_m must be > 0")
+        if not (math.isfinite(k) and plausible_distance(d)):
+            raise UsageError(f"distance log {path}, entry {number}: distance_m must be > 0 "
+                             f"and at most {MAX_DISTANCE_M:.0f}, and `{key}` finite")
         samples.append((k, d))
     samples.sort()
     default_tolerance = 0.5 if key == "t" else 15.0
