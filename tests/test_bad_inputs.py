@@ -46,7 +46,8 @@ class Case:
     message: str
     #: Written to x.yaml in the work folder before the run.
     yaml: str | None = None
-    #: Where a real process's stdout goes (e.g. /dev/full); None runs the CLI in-process.
+    #: Where a real process's stdout goes (e.g. /dev/full); None runs the CLI in-process. A
+    #: process also shows what native libraries print on stderr themselves.
     stdout: str | None = None
     #: Records written before the failure are allowed on stdout (an input that broke off).
     partial: bool = False
@@ -98,6 +99,8 @@ CASES: list[Case] = [
     Case("detect: folder of notes", "detect notes", 3, "no images in folder"),
     Case("detect: text named .mp4", "detect {clip} text.mp4", 3, "cannot be opened as a video"),
     Case("detect: empty .mp4", "detect empty.mp4", 3, "cannot be opened as a video"),
+    Case("detect: unknown codec (a process: OpenCV's own log)", "detect codec.mp4", 3,
+         "codec.mp4: cannot be opened as a video", stdout=os.devnull),
     Case("detect: empty glob", "detect {clip} '*.nothing'", 3, "no files match"),
     Case("detect: /dev/null", "detect /dev/null", 3, "/dev/null is a character device"),
     Case("detect: a named pipe", "detect fifo", 3, "fifo is a pipe"),
@@ -338,6 +341,7 @@ def _prepare(folder: Path) -> None:
     os.link(folder / "image.png", folder / "hard.png")
     data = CLIP.read_bytes()
     (folder / "cut.mp4").write_bytes(data[: len(data) // 2])
+    (folder / "codec.mp4").write_bytes(data.replace(b"avc1", b"xxxx"))
     (folder / "text.mp4").write_text("plain text, not a video\n")
     (folder / "empty.mp4").write_bytes(b"")
     (folder / "text.png").write_text("plain text, not an image\n")
