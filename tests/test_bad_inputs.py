@@ -126,8 +126,10 @@ CASES: list[Case] = [
     Case("detect: --out twice", "detect {image} --out a.jsonl --out ./a.jsonl", 2, "named twice"),
     Case("detect: --out - twice", "detect {image} --out - --out -", 2, "named twice"),
     Case("detect: --out in a missing folder", "detect {image} --out nowhere/x.jsonl", 3,
-         "cannot write output file"),
+         "folder nowhere does not exist"),
     Case("detect: --out a folder", "detect {image} --out outdir", 3, "it is a folder"),
+    Case("detect: second --out unwritable", "detect {image} --out a.jsonl --out nowhere/b.jsonl",
+         3, "folder nowhere does not exist"),
     Case("detect: --out /dev/full", "detect {image} --out /dev/full", 3,
          "No space left on device"),
     Case("detect: stdout on a full disk", "detect {image}", 3, "cannot write to stdout",
@@ -446,7 +448,10 @@ def test_bad_input(case: Case, work: Path, busy_port: int, cli, monkeypatch) -> 
         assert stdout == "", "a refused run wrote records"
     changed = [p for p, digest in before.items() if after.get(p) != digest]
     assert not changed, f"inputs changed: {changed}"
-    for new in set(after) - set(before):
+    created = set(after) - set(before)
+    if case.code != 0 and not case.partial:
+        assert not created, f"a refused run created {sorted(map(str, created))}"
+    for new in created:
         assert new.suffix == ".jsonl", f"wrote {new}"
         _assert_complete_lines(new.read_text(), str(new))
         new.unlink()

@@ -13,7 +13,7 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from aerovis.errors import UsageError
+from aerovis.errors import OutputError, UsageError
 
 #: The conventional name for "standard output" where a file name is expected.
 STDOUT_NAME = "-"
@@ -72,3 +72,24 @@ def refuse_outputs_that_are_inputs(
                     "give each output once",
                 )
         seen.append((option, path))
+
+
+def refuse_unwritable_outputs(outputs: Iterable[tuple[str, Path]]) -> None:
+    """Raise OutputError (exit 3) for an output that cannot be created: a folder, or a file
+    in a folder that does not exist or cannot be written. Checked for all outputs before any
+    is opened, so a run refused for its second output has not truncated its first."""
+    for option, path in outputs:
+        if path.is_dir():
+            raise OutputError(f"cannot write {option} {path}: it is a folder",
+                              "give a file name, e.g. det.jsonl")
+        folder = path.parent if str(path.parent) else Path(".")
+        if path.exists():
+            if not os.access(path, os.W_OK):
+                raise OutputError(f"cannot write {option} {path}: permission denied",
+                                  "check the file's permissions or write elsewhere")
+        elif not folder.is_dir():
+            raise OutputError(f"cannot write {option} {path}: folder {folder} does not exist",
+                              "create it first, or write elsewhere")
+        elif not os.access(folder, os.W_OK):
+            raise OutputError(f"cannot write {option} {path}: folder {folder} is not writable",
+                              "check its permissions or write elsewhere")

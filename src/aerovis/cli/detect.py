@@ -21,7 +21,11 @@ from aerovis.cli.console import (
 )
 from aerovis.distance import DistanceOf, constant_distance, load_distance_log
 from aerovis.errors import ExitCode, UsageError
-from aerovis.outputs import is_stdout, refuse_outputs_that_are_inputs
+from aerovis.outputs import (
+    is_stdout,
+    refuse_outputs_that_are_inputs,
+    refuse_unwritable_outputs,
+)
 from aerovis.pipeline.loader import PipelineSpec, load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import DEFAULT_PIPELINE, resolve_pipeline
@@ -129,9 +133,9 @@ def detect(
     sources = resolve_inputs(inputs, selection, messages.warn, stream, status=messages.info)
     _check_distance_is_used(spec, distance_of, camera, messages)
     read = [*files_read(sources), *(p for p in (spec.path, calibration, distance_log) if p)]
-    refuse_outputs_that_are_inputs(
-        (("--out", Path(o)) for o in out if not o.startswith("udp://") and not is_stdout(o)),
-        read)
+    files_out = [("--out", Path(o)) for o in out if not o.startswith("udp://") and not is_stdout(o)]
+    refuse_outputs_that_are_inputs(files_out, read)
+    refuse_unwritable_outputs(files_out)
     sinks = _open_sinks(out, messages)
     runner = PipelineRunner(spec, profile=profile, distance_of=distance_of)
     stop = _StopFlag()
