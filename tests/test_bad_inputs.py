@@ -181,6 +181,14 @@ CASES: list[Case] = [
          "must be positive and finite"),
     Case("detect: calibration source a list", DET + " -c badsource.yaml", 2,
          "`source` must be a mapping"),
+    Case("detect: calibration is a picture", DET + " -c wall.jpg", 2, "cannot read calibration"),
+    Case("detect: calibration is a folder", DET + " -c outdir", 2, "cannot read calibration"),
+    Case("detect: calibration is /dev/null", DET + " -c /dev/null", 2,
+         "is not an aerovis calibration"),
+    Case("detect: distance log is a video", DET + " -c cal.yaml --distance-log clip.mp4", 2,
+         "cannot read distance log"),
+    Case("detect: distance log is a folder", DET + " -c cal.yaml --distance-log outdir", 2,
+         "cannot read distance log"),
     Case("detect: calibration of another aspect", "detect four-three.png -p entry-points "
          "-c cal.yaml --distance 2", 2, "another aspect ratio"),
     # detect: surprises that are warnings (exit 0)
@@ -196,6 +204,7 @@ CASES: list[Case] = [
     Case("detect: frame smaller than HOG's window", "detect small.png -p person-hog", 0,
          "frame smaller than HOG's 64x128 window"),
     # validate
+    Case("validate: a folder", "validate ./outdir/", 2, "pipeline ./outdir/ is a folder"),
     Case("validate: missing file", "validate missing.yaml", 2, "pipeline file not found"),
     Case("validate: anchor bomb", "validate bomb.yaml", 2, "expands to more than 10000 values"),
     Case("validate: nested too deeply", "validate deep.yaml", 2, "nested too deeply"),

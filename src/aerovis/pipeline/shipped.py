@@ -31,11 +31,15 @@ def resolve_pipeline(name_or_path: str) -> Path:
     """A file path as given, or the file of a shipped pipeline name."""
     candidate = Path(name_or_path)
     looks_like_file = candidate.suffix in (".yaml", ".yml") or len(candidate.parts) > 1
-    if looks_like_file or candidate.is_file():
+    if (looks_like_file and not candidate.is_dir()) or candidate.is_file():
         return candidate
     shipped = shipped_pipelines()
     if name_or_path in shipped:
         return shipped[name_or_path]
+    if candidate.is_dir():
+        raise PipelineError(f"pipeline {name_or_path} is a folder",
+                            "give a pipeline YAML file, or a shipped name "
+                            "(see `aerovis pipelines`)")
     raise PipelineError(
         f"no shipped pipeline named {name_or_path!r}{suggest(name_or_path, list(shipped))}",
         f"shipped: {', '.join(shipped) or 'none'}; or give a path to a .yaml file",
