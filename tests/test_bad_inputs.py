@@ -217,6 +217,11 @@ CASES: list[Case] = [
     Case("validate: unknown model profile", "validate x.yaml", 2,
          "no model profile 'no-such-profile'",
          yaml="version: 1\nstages:\n  - dnn_detect: {profile: no-such-profile}\n"),
+    Case("validate: profile missing a field", "validate x.yaml", 2, "model profile",
+         yaml="version: 1\nstages:\n  - dnn_detect: {profile: broken-profile.yaml}\n"),
+    Case("validate: model package not installed", "validate x.yaml", 2,
+         "is not installed; pip install my-model",
+         yaml="version: 1\nstages:\n  - dnn_detect: {profile: uninstalled-profile.yaml}\n"),
     Case("validate: bad tiles", "validate x.yaml", 2, "must match",
          yaml="version: 1\nstages:\n  - dnn_detect: {profile: yolo-fastest-coco, tiles: 3by3}\n"),
     Case("validate: unknown class", "validate x.yaml", 2, "class 'persn' is not one",
@@ -382,6 +387,12 @@ def _prepare(folder: Path) -> None:
     (folder / "empty.csv").write_text("t,distance_m\n")
     (folder / "garbled.csv").write_text("t,distance_m\nsoon,far\n")
     (folder / "bad.jsonl").write_text('{"t": 0, "distance_m": 2}\n{oops\n')
+    (folder / "broken-profile.yaml").write_text("name: broken\nformat: onnx\nmodel: x.onnx\n"
+                                                "decoder: ssd\n")
+    (folder / "uninstalled-profile.yaml").write_text(
+        "name: uninstalled\nformat: tensorflow\nmodel: package:no_such_model_package/model.pb\n"
+        "input_size: [300, 300]\ndecoder: ssd\nclasses: [background, person]\n"
+        "source: pip install my-model\n")
     (folder / "calibrations").mkdir()
     (folder / "calibrations" / "camera-1280x720.yaml").write_text("kept: true\n")
 
