@@ -57,9 +57,9 @@ def test_out_dash_is_stdout_beside_a_file(cli, tmp_path: Path) -> None:
 
 
 def _limit_file_size(limit: int) -> None:
-    """In the child: files larger than `limit` bytes cannot be written (EFBIG, like a full
-    disk), and the signal that would otherwise kill the process is ignored."""
-    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    """In the child: files larger than `limit` bytes cannot be written, like a full disk
+    (SIGXFSZ keeps its default, which kills: aerovis itself must ignore it)."""
+    signal.signal(signal.SIGXFSZ, signal.SIG_DFL)
     resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
 
@@ -101,3 +101,20 @@ def test_the_readmes_example_outputs_are_ignored_by_git() -> None:
     for output in sorted(outputs):
         result = subprocess.run(["git", "check-ignore", "-q", output], cwd=REPO)
         assert result.returncode == 0, f"{output} is not in .gitignore"
+
+
+def test_a_calibration_that_cannot_be_written_whole_leaves_the_old_one(tmp_path: Path) -> None:
+    old = tmp_path / "cal.yaml"
+    old.write_text("kept: true\n")
+    result = subprocess.run(
+        [sys.executable, "-m", "aerovis", "calibrate",
+         str(REPO / "samples" / "facades" / "calibration-type1-1m.jpg"), "--area", "0.22",
+         "--dist", "1", "--out", str(old), "--force"],
+        capture_output=True, text=True, timeout=120, preexec_fn=lambda: _limit_file_size(100),
+        env={**os.environ, "NO_COLOR": "1"},
+    )
+    assert result.returncode == 3, result.stderr
+    assert result.stderr.startswith(f"aerovis: error: cannot write calibration {old}")
+    assert len(result.stderr.splitlines()) == 1
+    assert old.read_text() == "kept: true\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.yaml"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import os
+import signal
 import sys
 import traceback
 
@@ -70,6 +71,10 @@ def _run(command: typer.core.TyperGroup, args: list[str]) -> int:
 
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the `aerovis` script: run a command, exit with its documented code."""
+    if hasattr(signal, "SIGXFSZ"):
+        # Over a file-size limit (ulimit -f) a write then fails with EFBIG, reported as a
+        # full disk (exit 3), instead of the signal killing the process mid-line.
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     command = typer.main.get_command(app)
     args = sys.argv[1:] if argv is None else list(argv)
     try:
