@@ -233,6 +233,15 @@ class HogDetect(Stage):
         if p.upscale > 1:
             image = cv2.resize(image, None, fx=p.upscale, fy=p.upscale,
                                interpolation=cv2.INTER_LINEAR)
+        window_w, window_h = self._hog.winSize
+        if image.shape[1] < window_w or image.shape[0] < window_h:
+            # OpenCV's detectMultiScale crashes the process on frames smaller than its window
+            # (4.14), and finds nobody there anyway.
+            ctx.warnings.append(f"frame smaller than HOG's {window_w}x{window_h} window: "
+                                "no people searched")
+            if p.proceed:
+                ctx.fields["proceed"] = False
+            return
         rects, weights = self._hog.detectMultiScale(
             image, winStride=(p.win_stride_px, p.win_stride_px),
             padding=(p.padding_px, p.padding_px), scale=p.scale)
