@@ -3,21 +3,21 @@ kind: aerovis-calibration
 image_size:
 - 1280
 - 720
-fx_px: 898.7289003718732
-fy_px: 898.7289003718732
+fx_px: 900.4738108823494
+fy_px: 900.4738108823494
 cx_px: null
 cy_px: null
 dist_coeffs: null
 camera: sample
 source:
   method: reference-object
-  area_px: 177697.0
+  area_px: 178387.7
   area_m2: 0.22
   distance_m: 1.0
   image: samples/facades/calibration-type1-1m.jpg
   pipeline: entry-points
   bbox:
-  - 460
-  - 112
-  - 360
-  - 496
+  - 459
+  - 111
+  - 361
+  - 497

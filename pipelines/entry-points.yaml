@@ -10,10 +10,14 @@ stages:
   - gray
   - intensity_mask:
       dark: {percentile: 25, factor: 0.6, weak_factor: 0.85}
-      bright: {percentile: 95, offset: 20}
+      bright: {percentile: 95, offset: 0, factor: 1.1, weak_factor: 1.04}
   - morphology: {op: close, kernel_px: 7, shape: rect, iterations: 1}
   - morphology: {op: open, kernel_px: 5, shape: rect, iterations: 1}
   - contours: {retrieval: external, min_area_px: 1500}
+  # Panes split by bars that the mask missed become one window; its outline then grows from
+  # the glass to the outer edge of its frame where the frame is not already in the mask.
+  - merge_panes
+  - frame_edges
   - polygon: {epsilon_fraction: 0.02, hull: false}
   - classify:
       rules:

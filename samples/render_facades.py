@@ -39,7 +39,7 @@ WIDTH, HEIGHT = 1280, 720
 FOCAL_PX = 900.0
 PRINCIPAL = ((WIDTH - 1) / 2.0, (HEIGHT - 1) / 2.0)
 SUPERSAMPLE = 3  # samples per pixel along each axis for every sharp edge
-JPEG_QUALITY = 90
+JPEG_QUALITY = 80  # a drone camera's stills; the jpeg condition goes far lower
 BASE_SEED = 1001
 FOLDER_NAME = "facades"
 TRUTH_NAME = "truth.jsonl"
@@ -63,12 +63,28 @@ Colour = tuple[float, float, float]  # BGR, 0..255
 PAINT = ((176, 194, 208), (186, 188, 186), (150, 196, 214), (196, 200, 204))
 BRICK_RED: Colour = (62, 80, 152)
 MORTAR: Colour = (158, 166, 172)
-FRAME_WHITE: Colour = (226, 229, 231)
-FRAME_DARK = ((64, 62, 60), (40, 56, 84))  # anthracite, brown
+# Window frames lighter or darker than the glass, some close to a wall's own brightness.
+FRAME_COLOURS: dict[str, Colour] = {
+    "white": (226, 229, 231),
+    "cream": (196, 222, 232),
+    "light-grey": (178, 182, 184),
+    "silver": (160, 163, 166),
+    "wood": (70, 112, 162),
+    "green": (52, 76, 44),
+    "brown": (40, 56, 84),
+    "anthracite": (64, 62, 60),
+}
+FRAME_WHITE: Colour = FRAME_COLOURS["white"]
+FRAME_WIDTH_M = (0.035, 0.07)
+BAR_FRACTION = (0.02, 0.08)  # mullion and transom widths, fraction of the window's size
 GLASS: Colour = (44, 39, 35)
 SKY: Colour = (150, 130, 112)
+CLOUD: Colour = (225, 222, 218)
 INTERIOR: Colour = (30, 32, 35)
 RUBBLE = {"plain": (98, 108, 118), "brick": (58, 72, 120)}
+
+#: Light, air and camera conditions a facade is seen in (see apply_condition).
+CONDITIONS = ("normal", "warm", "blue", "haze", "dark", "bright", "jpeg")
 
 
 @dataclass(frozen=True)
@@ -79,7 +95,7 @@ class Entry:
     centre: tuple[float, float]
     type: int | None = None  # Table-3 type of a window
     area_m2: float = 0.0  # area of a hole
-    mullions: int = 1  # a window's bars: 1 vertical, or 2 (vertical and a transom)
+    panes: int = 1  # a window's panes, 1 to 4, split by mullions (vertical) and transoms
 
 
 @dataclass(frozen=True)
@@ -92,6 +108,7 @@ class Facade:
     yaw_deg: float
     entries: tuple[Entry, ...]
     seed: int
+    condition: str = "normal"  # one of CONDITIONS: light, air and camera in the field
 
 
 @dataclass(frozen=True)
@@ -102,11 +119,16 @@ class Placed:
     outline: np.ndarray  # (n, 2) wall metres, the outer boundary
     frame_m: float = 0.0  # window frame width
     frame_colour: Colour = FRAME_WHITE
+    mullions: tuple[float, ...] = ()  # vertical bars, as fractions of the glass width
+    transom: float | None = None  # a horizontal bar, as a fraction of the glass height
+    mullions_below_transom: bool = False  # the mullions stop at the transom
+    bar_m: tuple[float, float] = (0.0, 0.0)  # widths of the mullions and of the transom
+    reflection: float = 0.15  # how much sky the glass reflects
 
 
-def _w(t: int, u: float, v: float, mullions: int = 1) -> Entry:
-    """A window of Table-3 type t at wall position (u, v)."""
-    return Entry("window", (u, v), type=t, mullions=mullions)
+def _w(t: int, u: float, v: float, panes: int = 1) -> Entry:
+    """A window of Table-3 type t at wall position (u, v) with 1 to 4 panes."""
+    return Entry("window", (u, v), type=t, panes=panes)
 
 
 def _h(area_m2: float, u: float, v: float) -> Entry:
@@ -114,16 +136,17 @@ def _h(area_m2: float, u: float, v: float) -> Entry:
     return Entry("hole", (u, v), area_m2=area_m2)
 
 
-# Hand-placed layouts. Every window type appears at least twice. The 0.20 m2 holes at 5 and
-# 6 m and the 0.22 m2 one at 6 m image to 6480, 4500 and 4950 px, under the report's 7000 px.
+# Hand-placed layouts. Every window type appears at least twice, with 1 to 4 panes. The 0.20
+# m2 holes at 5 and 6 m and the 0.22 m2 one at 6 m image to 6480, 4500 and 4950 px, under the
+# report's 7000 px. The last facades are seen in the field conditions of CONDITIONS.
 FACADES = (
-    Facade("plain-2m", "plain", 2.0, 0.0, (_w(3, -0.6, -0.02, 2), _h(0.30, 0.7, 0.1)), 1),
+    Facade("plain-2m", "plain", 2.0, 0.0, (_w(3, -0.6, -0.02, 4), _h(0.30, 0.7, 0.1)), 1),
     Facade(
         "plain-3m",
         "plain",
         3.0,
         0.0,
-        (_w(1, -1.45, -0.35), _w(2, -0.2, -0.3, 2), _h(0.45, 1.2, 0.35)),
+        (_w(1, -1.45, -0.35), _w(2, -0.2, -0.3, 3), _h(0.45, 1.2, 0.35)),
         2,
     ),
     Facade(
@@ -131,7 +154,7 @@ FACADES = (
         "plain",
         4.0,
         0.0,
-        (_w(4, -1.9, -0.3, 2), _w(1, -0.5, -0.45), _w(2, 0.8, -0.4), _h(0.25, 2.1, 0.6)),
+        (_w(4, -1.9, -0.3, 4), _w(1, -0.5, -0.45, 2), _w(2, 0.8, -0.4), _h(0.25, 2.1, 0.6)),
         3,
     ),
     Facade(
@@ -139,7 +162,7 @@ FACADES = (
         "plain",
         5.0,
         0.0,
-        (_w(3, -2.0, -0.4), _w(2, 0.2, -0.5, 2), _h(0.20, 2.3, 0.7)),
+        (_w(3, -2.0, -0.4, 3), _w(2, 0.2, -0.5, 2), _h(0.20, 2.3, 0.7)),
         4,
     ),
     Facade(
@@ -147,16 +170,16 @@ FACADES = (
         "plain",
         6.0,
         0.0,
-        (_w(4, -2.9, -0.2), _w(1, -1.1, -0.6, 2), _w(3, 0.8, -0.3, 2), _h(0.20, 2.9, 0.9)),
+        (_w(4, -2.9, -0.2), _w(1, -1.1, -0.6, 2), _w(3, 0.8, -0.3, 4), _h(0.20, 2.9, 0.9)),
         5,
     ),
-    Facade("brick-2m", "brick", 2.0, 0.0, (_w(2, -0.75, -0.1), _h(0.40, 0.6, 0.12)), 6),
+    Facade("brick-2m", "brick", 2.0, 0.0, (_w(2, -0.75, -0.1, 2), _h(0.40, 0.6, 0.12)), 6),
     Facade(
         "brick-3m",
         "brick",
         3.0,
         0.0,
-        (_w(3, -1.2, -0.25), _w(1, 0.3, -0.4, 2), _h(0.60, 1.4, 0.4)),
+        (_w(3, -1.2, -0.25, 4), _w(1, 0.3, -0.4, 3), _h(0.60, 1.4, 0.4)),
         7,
     ),
     Facade(
@@ -164,7 +187,7 @@ FACADES = (
         "brick",
         4.0,
         0.0,
-        (_w(4, -1.8, -0.3), _w(2, 0.2, -0.45, 2), _h(0.30, 1.9, 0.55)),
+        (_w(4, -1.8, -0.3, 3), _w(2, 0.2, -0.45, 2), _h(0.30, 1.9, 0.55)),
         8,
     ),
     Facade(
@@ -172,7 +195,7 @@ FACADES = (
         "brick",
         5.0,
         0.0,
-        (_w(1, -2.7, -0.5), _w(3, -1.1, -0.3, 2), _w(4, 0.9, -0.3), _h(0.80, 2.6, 0.7)),
+        (_w(1, -2.7, -0.5), _w(3, -1.1, -0.3, 2), _w(4, 0.9, -0.3, 4), _h(0.80, 2.6, 0.7)),
         9,
     ),
     Facade(
@@ -180,16 +203,16 @@ FACADES = (
         "brick",
         6.0,
         0.0,
-        (_w(2, -3.1, -0.5), _w(1, -1.5, -0.6, 2), _h(0.22, 0.4, 0.9), _w(4, 2.4, -0.3, 2)),
+        (_w(2, -3.1, -0.5, 3), _w(1, -1.5, -0.6, 2), _h(0.22, 0.4, 0.9), _w(4, 2.4, -0.3, 4)),
         10,
     ),
-    Facade("plain-yaw5-3m", "plain", 3.0, 5.0, (_w(2, -1.0, -0.25), _h(0.50, 0.9, 0.25)), 11),
+    Facade("plain-yaw5-3m", "plain", 3.0, 5.0, (_w(2, -1.0, -0.25, 2), _h(0.50, 0.9, 0.25)), 11),
     Facade(
         "plain-yaw10-5m",
         "plain",
         5.0,
         10.0,
-        (_w(4, -1.8, -0.3, 2), _w(1, 0.4, -0.5), _h(0.30, 2.0, 0.6)),
+        (_w(4, -1.8, -0.3, 4), _w(1, 0.4, -0.5), _h(0.30, 2.0, 0.6)),
         12,
     ),
     Facade(
@@ -197,12 +220,54 @@ FACADES = (
         "brick",
         5.0,
         5.0,
-        (_w(3, -1.6, -0.3), _w(2, 0.3, -0.4, 2), _h(0.35, 2.0, 0.5)),
+        (_w(3, -1.6, -0.3, 3), _w(2, 0.3, -0.4, 2), _h(0.35, 2.0, 0.5)),
         13,
     ),
-    Facade("brick-yaw10-3m", "brick", 3.0, 10.0, (_w(1, -1.1, -0.3, 2), _w(3, 0.6, -0.15)), 14),
+    Facade("brick-yaw10-3m", "brick", 3.0, 10.0, (_w(1, -1.1, -0.3, 2), _w(3, 0.6, -0.15, 4)), 14),
     Facade("plain-bare-3m", "plain", 3.0, 0.0, (), 15),
     Facade("brick-bare-3m", "brick", 3.0, 0.0, (), 16),
+    Facade(
+        "plain-warm-4m",
+        "plain",
+        4.0,
+        0.0,
+        (_w(3, -1.7, -0.3, 4), _w(1, 0.2, -0.4, 2), _h(0.35, 1.8, 0.5)),
+        18,
+        "warm",
+    ),
+    Facade("brick-blue-3m", "brick", 3.0, 0.0, (_w(2, -1.2, -0.3, 3), _w(3, 0.5, -0.2, 2)), 19,
+           "blue"),
+    Facade(
+        "plain-haze-yaw-7-5m",
+        "plain",
+        5.0,
+        -7.0,
+        (_w(4, -1.6, -0.3, 4), _w(2, 0.5, -0.4), _h(0.40, 2.2, 0.6)),
+        20,
+        "haze",
+    ),
+    Facade("brick-dark-3m", "brick", 3.0, 0.0, (_w(3, -1.0, -0.25, 4), _h(0.45, 1.0, 0.4)), 21,
+           "dark"),
+    Facade(
+        "plain-bright-3m",
+        "plain",
+        3.0,
+        0.0,
+        (_w(2, -1.2, -0.3, 2), _w(1, 0.2, -0.4, 3), _h(0.30, 1.4, 0.4)),
+        22,
+        "bright",
+    ),
+    Facade(
+        "brick-jpeg-yaw8-4m",
+        "brick",
+        4.0,
+        8.0,
+        (_w(4, -1.5, -0.3, 3), _w(1, 0.5, -0.4, 4), _h(0.30, 1.9, 0.5)),
+        23,
+        "jpeg",
+    ),
+    Facade("plain-bare-haze-4m", "plain", 4.0, 0.0, (), 24, "haze"),
+    Facade("brick-bare-dark-3m", "brick", 3.0, 0.0, (), 25, "dark"),
 )
 CALIBRATION = Facade("calibration-type1-1m", "plain", 1.0, 0.0, (_w(1, 0.0, 0.0),), 17)
 
@@ -286,18 +351,45 @@ def hole_outline(rng: np.random.Generator, entry: Entry) -> np.ndarray:
     return pts - mid + np.array(entry.centre)
 
 
+def window_bars(rng: np.random.Generator, panes: int) -> dict[str, Any]:
+    """Mullion and transom layout splitting the glass into `panes` (1 to 4) panes."""
+    if panes == 1:
+        return {}
+    if panes == 2:
+        if rng.uniform() < 0.5:
+            return {"mullions": (0.5,)}
+        return {"transom": float(rng.uniform(0.3, 0.5))}
+    if panes == 3:
+        if rng.uniform() < 0.5:
+            return {"mullions": (1 / 3, 2 / 3)}
+        return {"mullions": (0.5,), "transom": float(rng.uniform(0.3, 0.45)),
+                "mullions_below_transom": True}
+    if panes == 4:
+        return {"mullions": (0.5,), "transom": float(rng.uniform(0.3, 0.5))}
+    raise ValueError(f"a window has 1 to 4 panes, not {panes}")
+
+
 def place(rng: np.random.Generator, facade: Facade) -> list[Placed]:
-    """Fix outlines and frame styles; brick walls get white frames, plain walls any."""
+    """Fix outlines and window styles: frame colour and width, bars, reflection."""
     placed = []
     for e in facade.entries:
         if e.label == "hole":
             placed.append(Placed(e, hole_outline(rng, e)))
             continue
         assert e.type is not None
-        frame_m = float(rng.uniform(0.04, 0.06))
-        dark = facade.wall == "plain" and rng.uniform() < 0.5
-        colour = FRAME_DARK[int(rng.integers(len(FRAME_DARK)))] if dark else FRAME_WHITE
-        placed.append(Placed(e, rectangle(e.centre, *WINDOW_SIZES[e.type]), frame_m, colour))
+        width, height = WINDOW_SIZES[e.type]
+        names = list(FRAME_COLOURS)
+        colour = FRAME_COLOURS[names[int(rng.integers(len(names)))]]
+        bar = float(rng.uniform(*BAR_FRACTION))
+        placed.append(Placed(
+            e,
+            rectangle(e.centre, width, height),
+            frame_m=float(rng.uniform(*FRAME_WIDTH_M)),
+            frame_colour=colour,
+            bar_m=(bar * width, bar * height),
+            reflection=float(rng.uniform(0.05, 0.5)),
+            **window_bars(rng, e.panes),
+        ))
     return placed
 
 
@@ -398,7 +490,7 @@ def brick_albedo(rng: np.random.Generator, u: np.ndarray, v: np.ndarray) -> np.n
 def draw_window(
     img: np.ndarray, u: np.ndarray, v: np.ndarray, p: Placed, rng: np.random.Generator
 ) -> np.ndarray:
-    """Frame, dark panes with a faint sky reflection, and mullions; returns the outer mask."""
+    """Frame, panes reflecting sky, clouds and a glare streak, and bars; returns the outer mask."""
     e = p.entry
     assert e.type is not None
     width, height = WINDOW_SIZES[e.type]
@@ -411,15 +503,22 @@ def draw_window(
     top = np.clip((gh - b) / (2.0 * gh), 0.0, 1.0)  # 1 at the top of the glass
     glare_at = rng.uniform(-0.3, 0.3) * width
     glare = np.exp(-(((a + 0.7 * b - glare_at) / (0.12 * width)) ** 2))
-    reflect = rng.uniform(0.08, 0.22) * top**2 + 0.06 * glare
+    reflect = p.reflection * (0.4 + 0.6 * top**2) + rng.uniform(0.03, 0.12) * glare
     reflect += 0.05 * wall_noise(rng, u, v, 0.15, octaves=2)
+    cloud = rng.uniform(0.0, 0.35) * np.clip(2.0 * wall_noise(rng, u, v, 0.3, octaves=2), 0, 1)
     shadow = np.where((b + gh < 0.025) | (a + gw < 0.015), 0.7, 1.0)  # under the top, left bars
-    pane = np.float32(GLASS) * shadow[..., None] + np.float32(SKY) * reflect[..., None]
+    pane = (np.float32(GLASS) * shadow[..., None] + np.float32(SKY) * reflect[..., None]
+            + np.float32(CLOUD) * cloud[..., None])
     img[glass] = pane[glass]
-    bar = p.frame_m * 0.75
-    bars = glass & (np.abs(a) <= bar / 2.0)
-    if e.mullions == 2:
-        bars |= glass & (np.abs(b - (-gh + 0.35 * 2.0 * gh)) <= bar / 2.0)
+    bars = np.zeros_like(glass)
+    reach = np.ones_like(glass)
+    if p.transom is not None:
+        at = -gh + p.transom * 2.0 * gh
+        bars |= glass & (np.abs(b - at) <= p.bar_m[1] / 2.0)
+        if p.mullions_below_transom:
+            reach = b >= at
+    for m in p.mullions:
+        bars |= glass & reach & (np.abs(a - (-gw + m * 2.0 * gw)) <= p.bar_m[0] / 2.0)
     img[bars] = frame[bars]
     return outer
 
@@ -481,8 +580,46 @@ def light_gain(rng: np.random.Generator) -> np.ndarray:
     return (1.0 + gx * nx + gy * ny) * (1.0 - 0.05 * (nx**2 + ny**2) / 2.0)
 
 
+def apply_condition(img: np.ndarray, condition: str, rng: np.random.Generator) -> np.ndarray:
+    """The scene's light as the camera records it, sensor noise included (float BGR).
+
+    warm and blue are global colour casts (tungsten light, shade or a white balance set for
+    the other); haze blends every pixel towards a pale airlight; dark is about 1/5 of the
+    exposure with stronger read and shot noise; bright over-exposes by 1.5-1.9x and clips.
+    """
+    noise_sigma = 1.0
+    if condition == "warm":
+        img *= np.float32([0.62, 0.9, 1.18]) * rng.uniform(0.95, 1.05, 3).astype(np.float32)
+    elif condition == "blue":
+        img *= np.float32([1.25, 1.0, 0.68]) * rng.uniform(0.95, 1.05, 3).astype(np.float32)
+    elif condition == "haze":
+        amount = np.float32(rng.uniform(0.35, 0.55))
+        airlight = np.float32([205, 200, 192]) * np.float32(rng.uniform(0.9, 1.05))
+        img = img * (1 - amount) + airlight * amount
+    elif condition == "dark":
+        img *= np.float32(rng.uniform(0.14, 0.22))
+        shot = rng.normal(0.0, 1.0, img.shape).astype(np.float32) * np.sqrt(np.maximum(img, 0))
+        img += 0.5 * shot
+        noise_sigma = 2.5
+    elif condition == "bright":
+        img *= np.float32(rng.uniform(1.25, 1.45))
+        knee = np.float32(200.0)
+        img = np.where(img > knee, knee + 55.0 * np.tanh((img - knee) / 55.0), img)
+        noise_sigma = 2.0
+    elif condition not in ("normal", "jpeg"):
+        raise ValueError(f"unknown condition {condition!r}; one of {', '.join(CONDITIONS)}")
+    return img + rng.normal(0.0, noise_sigma, img.shape).astype(np.float32)
+
+
+def jpeg_quality(facade: Facade) -> int:
+    """JPEG_QUALITY, or a heavy 22-35 for the compression condition."""
+    if facade.condition != "jpeg":
+        return JPEG_QUALITY
+    return int(np.random.default_rng([BASE_SEED, facade.seed, 2]).integers(22, 36))
+
+
 def render_facade(facade: Facade, placed: Sequence[Placed]) -> np.ndarray:
-    """Compose wall, entry points, lighting and sensor noise (BGR uint8)."""
+    """Compose wall, entry points, lighting, field condition and sensor noise (BGR uint8)."""
     rng = np.random.default_rng([BASE_SEED, facade.seed, 1])
     step = SUPERSAMPLE
     h = homography(facade.distance_m, facade.yaw_deg)
@@ -508,8 +645,50 @@ def render_facade(facade: Facade, placed: Sequence[Placed]) -> np.ndarray:
     wall_part = 1.0 - cv2.resize(cover, (WIDTH, HEIGHT), interpolation=cv2.INTER_AREA)
     texture = 1.0 + wall_part * (wall_gain(facade, rng) - 1.0)
     small *= (texture * light_gain(rng))[..., None]
-    small += rng.normal(0.0, 1.0, small.shape).astype(np.float32)
+    small = apply_condition(small, facade.condition, rng)
     return np.clip(small + 0.5, 0, 255).astype(np.uint8)
+
+
+# --------------------------------------------------------------------------- held-out sets
+
+
+def random_facade(rng: np.random.Generator, name: str, seed: int) -> Facade:
+    """A facade with a random wall, pose, condition and 0 to 4 windows plus maybe a hole."""
+    wall = ("plain", "brick")[int(rng.integers(2))]
+    distance = round(float(rng.uniform(2.0, 6.0)), 2)
+    yaw = 0.0 if rng.uniform() < 0.4 else round(float(rng.uniform(-10.0, 10.0)), 1)
+    condition = "normal" if rng.uniform() < 0.3 else CONDITIONS[int(rng.integers(1, 7))]
+    half_u = 0.62 * distance * WIDTH / (2 * FOCAL_PX)  # centres keep clear of the edges
+    half_v = 0.8 * distance * HEIGHT / (2 * FOCAL_PX)
+    wanted = 0 if rng.uniform() < 0.08 else int(rng.integers(1, 5))
+    entries: list[Entry] = []
+    for _ in range(300):
+        if len(entries) == wanted:
+            break
+        at = (float(rng.uniform(-half_u, half_u)), float(rng.uniform(-half_v, half_v)))
+        if rng.uniform() < 0.25:
+            candidate = _h(round(float(rng.uniform(0.15, 0.8)), 2), *at)
+        else:
+            candidate = _w(int(rng.integers(1, 5)), *at, int(rng.integers(1, 5)))
+        trial = Facade(name, wall, distance, yaw, (*entries, candidate), seed, condition)
+        try:
+            check_layout(trial, place(np.random.default_rng([BASE_SEED, seed, 0]), trial))
+        except ValueError:
+            continue
+        entries.append(candidate)
+    return Facade(name, wall, distance, yaw, tuple(entries), seed, condition)
+
+
+def random_facades(seed: int, count: int) -> tuple[Facade, ...]:
+    """`count` random facades from `seed`, named after it so they never pass for the shipped."""
+    rng = np.random.default_rng([BASE_SEED, seed])
+    facades = []
+    for i in range(count):
+        draft = random_facade(rng, "", seed * 1000 + i)
+        name = f"s{seed}-{i:03d}-{draft.wall}-{draft.condition}-{draft.distance_m:g}m"
+        facades.append(Facade(name, draft.wall, draft.distance_m, draft.yaw_deg, draft.entries,
+                              draft.seed, draft.condition))
+    return tuple(facades)
 
 
 # --------------------------------------------------------------------------- truth and output
@@ -526,6 +705,7 @@ def truth_object(p: Placed, h: np.ndarray) -> Row:
     return {
         "label": e.label,
         "type": e.type,
+        "panes": e.panes if e.label == "window" else None,
         "area_m2": round(area, 6),
         "width_m": round(width, 4),
         "height_m": round(height, 4),
@@ -536,31 +716,36 @@ def truth_object(p: Placed, h: np.ndarray) -> Row:
     }
 
 
-def write_picture(path: Path, img: np.ndarray) -> None:
-    """Baseline JPEG at JPEG_QUALITY (libjpeg output is byte-for-byte repeatable)."""
-    ok, data = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+def write_picture(path: Path, img: np.ndarray, quality: int = JPEG_QUALITY) -> None:
+    """Baseline JPEG at `quality` (libjpeg output is byte-for-byte repeatable)."""
+    ok, data = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, quality])
     if not ok:
         raise RuntimeError(f"JPEG encoding failed for {path}")
     path.write_bytes(data.tobytes())
 
 
-def render_facades(folder: Path) -> list[Row]:
+def render_facades(folder: Path, held_out_seed: int | None = None, count: int = 40) -> list[Row]:
     """Write every facade picture, the calibration picture and truth.jsonl into folder.
 
-    Returns the truth rows (the lines of truth.jsonl); each "file" is relative to
-    folder's parent, e.g. "facades/plain-2m.jpg".
+    Without `held_out_seed` these are the shipped, hand-placed FACADES; with it, `count`
+    random facades drawn from that seed (a set held out from tuning). Returns the truth rows
+    (the lines of truth.jsonl); each "file" is relative to folder's parent, e.g.
+    "facades/plain-2m.jpg".
     """
     folder.mkdir(parents=True, exist_ok=True)
+    facades = FACADES if held_out_seed is None else random_facades(held_out_seed, count)
     rows: list[Row] = []
-    for facade in (*FACADES, CALIBRATION):
+    for facade in (*facades, CALIBRATION):
         placed = place(np.random.default_rng([BASE_SEED, facade.seed, 0]), facade)
         check_layout(facade, placed)
-        write_picture(folder / f"{facade.name}.jpg", render_facade(facade, placed))
+        write_picture(folder / f"{facade.name}.jpg", render_facade(facade, placed),
+                      jpeg_quality(facade))
         h = homography(facade.distance_m, facade.yaw_deg)
         rows.append(
             {
                 "file": f"{folder.name}/{facade.name}.jpg",
                 "wall": facade.wall,
+                "condition": facade.condition,
                 "distance_m": facade.distance_m,
                 "yaw_deg": facade.yaw_deg,
                 "f_px": FOCAL_PX,
@@ -580,9 +765,12 @@ def main(argv: list[str] | None = None) -> int:
         default=Path(__file__).resolve().parent / FOLDER_NAME,
         help=f"output folder (default: {FOLDER_NAME}/ next to this script)",
     )
+    parser.add_argument("--held-out-seed", type=int, default=None,
+                        help="render COUNT random facades from this seed instead")
+    parser.add_argument("--count", type=int, default=40, help="facades in a held-out set")
     args = parser.parse_args(argv)
     out: Path = args.out
-    rows = render_facades(out)
+    rows = render_facades(out, args.held_out_seed, args.count)
     for row in rows:
         path = out.parent / row["file"]
         print(f"{path}  objects={len(row['objects'])}  bytes={path.stat().st_size}")

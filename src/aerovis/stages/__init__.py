@@ -9,15 +9,18 @@ from aerovis.stages import (
     edges,
     emit,
     filters,
+    frames,
     intensity,
     metric,
     morphology,
+    panes,
     polygon,
     undistort,
 )
 from aerovis.stages.base import REGISTRY, FrameContext, Stage
 
 __all__ = [
-    "REGISTRY", "FrameContext", "Stage", "circle", "classify", "color", "contours", "detect",
-    "edges", "emit", "filters", "intensity", "metric", "morphology", "polygon", "undistort",
+    "REGISTRY", "FrameContext", "Stage", "circle", "classify", "color", "contours",
+    "detect", "edges", "emit", "filters", "frames", "intensity", "metric", "morphology",
+    "panes", "polygon", "undistort",
 ]

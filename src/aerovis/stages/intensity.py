@@ -4,8 +4,9 @@ Inputs: gray. Outputs: mask.
 Entry points in a wall are dark openings (glass, interiors) often framed in white or dark
 wood. The thresholds follow the frame's own brightness distribution, which the wall
 dominates, so the same pipeline works on a pale plaster wall and on red brick: dark is below
-`factor` times a low percentile, bright above a high percentile plus `offset` (above the
-mortar of a brick wall, below a white frame).
+`factor` times a low percentile, bright above a high percentile times `factor` plus `offset`
+(above the mortar of a brick wall, below a white frame). Factors follow the exposure: a frame
+taken at a fifth of the light has every level at a fifth, and the same pixels pass.
 """
 
 from __future__ import annotations
@@ -35,6 +36,22 @@ class DarkBelow(Params):
 class BrightAbove(Params):
     percentile: float = Field(95, ge=0, le=100, description="reference percentile of gray")
     offset: float = Field(20, ge=0, le=255, description="bright means above reference + offset")
+    factor: float = Field(
+        1.0, ge=1, le=10,
+        description="bright means above factor x reference + offset; a factor follows the "
+        "exposure where an offset does not",
+    )
+    weak_factor: float | None = Field(
+        None, ge=1, le=10,
+        description="also keep pixels above weak_factor x reference + offset that touch "
+        "bright ones (hysteresis)",
+    )
+
+    @model_validator(mode="after")
+    def _weak_below_strong(self) -> BrightAbove:
+        if self.weak_factor is not None and self.weak_factor > self.factor:
+            raise ValueError("weak_factor must be <= factor")
+        return self
 
 
 class IntensityMaskParams(Params):
@@ -82,6 +99,12 @@ class IntensityMask(Stage):
                 strong = grow_into(strong, weak)
             mask |= strong
         if p.bright is not None:
-            limit = min(254.0, levels[p.bright.percentile] + p.bright.offset)
-            mask |= cv2.threshold(gray, limit, 255, cv2.THRESH_BINARY)[1]
+            reference = levels[p.bright.percentile]
+            limit = min(254.0, reference * p.bright.factor + p.bright.offset)
+            strong = cv2.threshold(gray, limit, 255, cv2.THRESH_BINARY)[1]
+            if p.bright.weak_factor is not None:
+                weak_limit = min(254.0, reference * p.bright.weak_factor + p.bright.offset)
+                strong = grow_into(strong, cv2.threshold(gray, weak_limit, 255,
+                                                         cv2.THRESH_BINARY)[1])
+            mask |= strong
         ctx.mask = mask

@@ -1,0 +1,268 @@
+"""`frame_edges`: push a window's outline out from its glass to the outer edge of its frame.
+
+Inputs: contours, image. Outputs: contours.
+A mask of dark glass finds the panes; the frame around them is often close to the wall's own
+brightness (light grey on plaster, wood on brick), so the region stops at the glass and its
+area falls short of the opening by a quarter or more. For each side of every rectangular
+region this stage reads a colour profile outward, each position the median along the middle
+of the side, and looks for a frame: a flat run of one colour from the glass edge that then
+steps to the wall's colour. The side moves to that step, found to a fraction of a pixel; a
+side without such a run (the region already holds its frame, or there is none) stays.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from pydantic import Field
+
+from aerovis.frame import Blob
+from aerovis.stages.base import FrameContext, Params, Stage, register
+from aerovis.stages.classify import rectangularity
+from aerovis.stages.contours import blob_from_contour
+from aerovis.wall import densify
+
+#: The profile reads this far past the widest frame searched, to see the wall itself.
+_WALL_PX = 8
+#: Offsets of the profile across a region's own edge, for its sub-pixel position.
+_ACROSS = np.arange(-3, 4, dtype=np.float32)
+#: A frame's edge goes from its colour to the wall's within this many pixels either side.
+_EDGE_PX = 2
+
+
+class FrameEdgesParams(Params):
+    min_rectangularity: float = Field(
+        0.95, gt=0, le=1, description="regions at least this rectangular get a frame search"
+    )
+    max_frame_fraction: float = Field(
+        0.3, gt=0, le=1,
+        description="search this far beyond a side, as a fraction of the region's shorter side",
+    )
+    min_frame_px: float = Field(3, ge=1, description="a frame is at least this wide, px")
+    min_contrast_levels: float = Field(
+        3, gt=0, description="frame and wall colours differ by at least this (BGR distance)"
+    )
+    trim_fraction: float = Field(
+        0.12, ge=0, le=0.5,
+        description="open a nearly rectangular region with a kernel this fraction of its "
+        "shorter side, to cut off what leaked into it (a dark brick touching a dark frame)",
+    )
+    min_kept_area: float = Field(
+        0.8, gt=0, le=1, description="a trimmed region keeps at least this share of its area"
+    )
+    max_spread: float = Field(
+        0.35, gt=0, le=1,
+        description="no point of the frame's run is farther than this x the contrast from it",
+    )
+
+
+def trimmed(blob: Blob, p: FrameEdgesParams) -> Blob | None:
+    """The rectangle inside a region with appendages, or None when opening does not leave a
+    rectangular region of most of its area (a jagged hole stays as it is)."""
+    x, y, w, h = blob.bbox
+    size = int(p.trim_fraction * min(w, h)) | 1
+    if size < 3:
+        return None
+    mask = np.zeros((h + 2, w + 2), np.uint8)
+    cv2.drawContours(mask, [blob.points - np.array([x - 1, y - 1], blob.points.dtype)], -1,
+                     255, cv2.FILLED)
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (size, size))
+    found, _ = cv2.findContours(cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel),
+                                cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not found:
+        return None
+    largest = max(found, key=cv2.contourArea) + np.array([x - 1, y - 1], np.int32)
+    candidate = blob_from_contour(largest)
+    if candidate.area_px < p.min_kept_area * blob.area_px:
+        return None
+    if rectangularity(candidate) < p.min_rectangularity:
+        return None
+    candidate.label, candidate.extra = blob.label, blob.extra
+    return candidate
+
+
+def quad_of(blob: Blob) -> np.ndarray:
+    """Four corners of a rectangular region, where lines fitted to the middle of each side
+    meet (corners rounded by morphology would tilt a side drawn corner to corner); from its
+    minimum-area rectangle when the outline does not simplify to four sides."""
+    hull = cv2.convexHull(blob.points)
+    approx = cv2.approxPolyDP(hull, 0.02 * cv2.arcLength(hull, True), True).reshape(-1, 2)
+    if len(approx) != 4:
+        return cv2.boxPoints(cv2.minAreaRect(blob.points)).astype(np.float32)
+    corners = approx.astype(np.float32)
+    points = densify(blob.points)
+    lines = []
+    for i in range(4):
+        start, end = corners[i], corners[(i + 1) % 4]
+        length = float(np.hypot(*(end - start)))
+        unit = (end - start) / max(length, 1e-6)
+        offset = points - start
+        along = offset @ unit / max(length, 1e-6)
+        across = np.abs(offset @ np.array([-unit[1], unit[0]], np.float32))
+        near = points[(along > 0.15) & (along < 0.85) & (across < 3)]
+        if len(near) < max(4, 0.3 * length):
+            lines.append((start, unit))
+            continue
+        vx, vy, x0, y0 = cv2.fitLine(near, cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
+        lines.append((np.array([x0, y0], np.float32), np.array([vx, vy], np.float32)))
+    return meeting_points(lines, corners)
+
+
+def meeting_points(lines: list[tuple[np.ndarray, np.ndarray]],
+                   fallback: np.ndarray) -> np.ndarray:
+    """Corner i where line i-1 meets line i (each a point and a direction); parallel lines
+    keep the fallback corner."""
+    corners = []
+    for i in range(4):
+        (p0, d0), (p1, d1) = lines[i - 1], lines[i]
+        matrix = np.array([d0, -d1], np.float64).T
+        if abs(np.linalg.det(matrix)) < 1e-6:
+            corners.append(fallback[i])
+            continue
+        s, _ = np.linalg.solve(matrix, (p1 - p0).astype(np.float64))
+        corners.append(p0 + s * d0)
+    return np.array(corners, np.float32)
+
+
+def side_profile(image: np.ndarray, start: np.ndarray, end: np.ndarray, outward: np.ndarray,
+                 offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Median colour along the middle 70 % of a side at each offset outward (len x 3), and
+    how much the colour varies along the side there (median distance from that median):
+    small on a frame, large on brick."""
+    length = float(np.hypot(*(end - start)))
+    along = np.linspace(0.15, 0.85, max(5, int(0.7 * length)), dtype=np.float32)
+    points = start + along[None, :, None] * (end - start) + offsets[:, None, None] * outward
+    samples = cv2.remap(image, points[..., 0], points[..., 1], cv2.INTER_LINEAR,
+                        borderMode=cv2.BORDER_REPLICATE).reshape(len(offsets), len(along), -1)
+    profile = np.median(samples, axis=1)
+    texture = np.median(np.linalg.norm(samples - profile[:, None, :], axis=2), axis=1)
+    return profile, texture
+
+
+def frame_step(profile: np.ndarray, texture: np.ndarray, p: FrameEdgesParams,
+               wall_px: int) -> float | None:
+    """Offset index of the frame-to-wall edge in a profile that starts just outside the
+    glass and ends with at least `wall_px` of wall, or None when the profile shows no frame.
+
+    The frame's colour is read next to the glass. Its edge is the first place the profile
+    leaves that colour for good and at once: the colours after the edge must stay away from
+    it (a mortar joint between bricks of the frame's colour does not), and the change must
+    happen within a few pixels (a wall's slow shading is no edge). A frame is also one
+    colour along its length, which a course of bricks of different shades is not.
+    """
+    n = len(profile)
+    first = max(1, int(np.ceil(p.min_frame_px)))
+    if n < first + wall_px:
+        return None
+    frame = np.median(profile[1:first + 2], axis=0)  # profile[0] may blend with the glass
+    distance = np.linalg.norm(profile - frame, axis=1)
+    # Leaving the frame: a quarter of the way to the wall's colour (read past the widest
+    # frame searched), and never less than min_contrast_levels.
+    far = float(np.linalg.norm(np.median(profile[-wall_px:], axis=0) - frame))
+    tolerance = max(p.min_contrast_levels, 0.25 * far)
+    departed = np.flatnonzero(distance[first:n - wall_px + 1] > tolerance)
+    if departed.size == 0:
+        return None
+    k = first + int(departed[0])
+    wall = np.median(profile[k:], axis=0)
+    contrast = float(np.linalg.norm(wall - frame))
+    if contrast < p.min_contrast_levels:
+        return None
+    run = slice(1, max(2, k - _EDGE_PX))
+    if float(distance[run].max()) > p.max_spread * contrast:
+        return None  # the run before the edge is not one flat colour across
+    if float(np.median(texture[run])) > max(p.min_contrast_levels, p.max_spread * contrast):
+        return None  # nor along the side
+    after = np.median(profile[k:k + 1 + _EDGE_PX], axis=0)
+    jump = float(np.linalg.norm(after - frame))
+    before = profile[max(0, k - 1 - _EDGE_PX)]
+    if float(np.linalg.norm(after - before)) < 0.6 * max(jump, contrast):
+        return None  # a slow change, not an edge
+    # Sub-pixel: where the profile is halfway from the frame's colour to what follows it.
+    share = (profile - frame) @ (after - frame) / max(jump, 1e-6) ** 2
+    e = k
+    while e > 1 and share[e - 1] >= 0.5:
+        e -= 1
+    low, high = share[e - 1], share[e]
+    fraction = (0.5 - low) / (high - low) if high > low else 0.5
+    return e - 1 + float(np.clip(fraction, 0.0, 1.0))
+
+
+def edge_offset(across: np.ndarray, min_contrast: float) -> float:
+    """Where a profile read at _ACROSS offsets crosses halfway from the region's colour (its
+    first two samples) to the outside's (its last two), as an offset; 0 without contrast."""
+    inside, outside = across[:2].mean(axis=0), across[-2:].mean(axis=0)
+    contrast = float(np.linalg.norm(outside - inside))
+    if contrast < min_contrast:
+        return 0.0
+    share = (across - inside) @ (outside - inside) / contrast**2
+    for i in range(1, len(share)):
+        if share[i - 1] < 0.5 <= share[i]:
+            fraction = (0.5 - share[i - 1]) / (share[i] - share[i - 1])
+            return float(_ACROSS[i - 1] + fraction * (_ACROSS[i] - _ACROSS[i - 1]))
+    return 0.0
+
+
+def grown_quad(quad: np.ndarray, shifts: list[float]) -> np.ndarray:
+    """The quad with each side i (corner i to i+1) moved outward by shifts[i] pixels."""
+    centre = quad.mean(axis=0)
+    lines = []
+    for i, shift in enumerate(shifts):
+        start, end = quad[i], quad[(i + 1) % 4]
+        direction = (end - start) / np.hypot(*(end - start))
+        normal = np.array([direction[1], -direction[0]], np.float32)
+        if normal @ ((start + end) / 2 - centre) < 0:
+            normal = -normal
+        lines.append((start + shift * normal, direction))
+    return meeting_points(lines, quad)
+
+
+@register
+class FrameEdges(Stage):
+    name = "frame_edges"
+    summary = "Grow rectangular regions from a window's glass to the outer edge of its frame."
+    Params = FrameEdgesParams
+    reads = ("contours", "image")
+    writes = ("contours",)
+
+    def _outer(self, image: np.ndarray, blob: Blob) -> Blob:
+        p: FrameEdgesParams = self.params
+        quad = quad_of(blob)
+        centre = quad.mean(axis=0)
+        shorter = min(blob.bbox[2], blob.bbox[3])
+        reach = int(np.ceil(p.max_frame_fraction * shorter + p.min_frame_px))
+        # From 2: the pixel just outside the outline blends glass and frame.
+        offsets = np.arange(2, reach + _WALL_PX, dtype=np.float32)
+        shifts = []
+        for i in range(4):
+            start, end = quad[i], quad[(i + 1) % 4]
+            direction = (end - start) / max(float(np.hypot(*(end - start))), 1e-6)
+            outward = np.array([direction[1], -direction[0]], np.float32)
+            if outward @ ((start + end) / 2 - centre) < 0:
+                outward = -outward
+            profile, texture = side_profile(image, start, end, outward, offsets)
+            step = frame_step(profile, texture, p, _WALL_PX)
+            if step is not None:
+                shifts.append(float(offsets[0]) + step)
+                continue
+            # No frame beyond: the region's own edge, to a fraction of a pixel (a contour
+            # runs through the centres of its edge pixels, inside the edge).
+            across, _ = side_profile(image, start, end, outward, _ACROSS)
+            shifts.append(edge_offset(across, p.min_contrast_levels))
+        if not any(shifts):
+            return blob
+        grown = blob_from_contour(grown_quad(quad, shifts).reshape(-1, 1, 2))
+        grown.label, grown.extra = blob.label, blob.extra
+        return grown
+
+    def process(self, ctx: FrameContext) -> None:
+        p: FrameEdgesParams = self.params
+        image = ctx.image.astype(np.float32)
+        regions = []
+        for blob in ctx.contours:
+            if rectangularity(blob) < p.min_rectangularity:
+                blob = trimmed(blob, p) or blob
+            if rectangularity(blob) >= p.min_rectangularity:
+                blob = self._outer(image, blob)
+            regions.append(blob)
+        ctx.contours = regions

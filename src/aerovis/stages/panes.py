@@ -1,0 +1,132 @@
+"""`merge_panes`: the panes of one window, split by mullions and transoms, become one region.
+
+Inputs: contours, image. Outputs: contours.
+A window's frame may hold two to four panes of glass. When its bars are neither much darker
+nor much brighter than the wall, a mask finds each pane as its own region, and a pipeline
+reports several small windows where there is one. Two rectangular regions are panes of the
+same window when they line up along a shared side (their extents across the gap overlap by
+`min_overlap`), the gap between them is no wider than a bar (`max_gap_fraction` of the pair's
+size), and the gap is one flat colour along its length, as a bar is and a strip of brick wall
+between two windows is not. Merged panes are replaced by the convex hull of their outlines,
+which is the glass area with the bars; `frame_edges` then finds the frame around it.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from pydantic import Field
+
+from aerovis.frame import Blob
+from aerovis.stages.base import FrameContext, Params, Stage, register
+from aerovis.stages.classify import rectangularity
+from aerovis.stages.contours import blob_from_contour
+
+Box = tuple[int, int, int, int]
+
+
+class MergePanesParams(Params):
+    min_rectangularity: float = Field(
+        0.8, gt=0, le=1, description="a pane's area / its minimum-area rectangle, at least"
+    )
+    max_gap_fraction: float = Field(
+        0.15, ge=0, le=0.5,
+        description="widest gap between panes, as a fraction of the pair's width or height",
+    )
+    min_gap_px: float = Field(4, ge=0, description="gaps up to this are always allowed, px")
+    min_overlap: float = Field(
+        0.8, gt=0, le=1, description="shared extent along the gap / the shorter pane's, at least"
+    )
+    max_gap_step_levels: float = Field(
+        24, gt=0, le=442,
+        description="largest colour change across the gap (BGR distance) for a bar, levels",
+    )
+
+
+def _overlap(a0: int, a1: int, b0: int, b1: int) -> float:
+    """Length shared by the ranges [a0, a1) and [b0, b1) over the shorter one's length."""
+    shared = min(a1, b1) - max(a0, b0)
+    return shared / max(1, min(a1 - a0, b1 - b0))
+
+
+def gap_between(a: Box, b: Box, min_overlap: float) -> tuple[str, int, int, int, int] | None:
+    """The strip between two boxes side by side or one above the other, as (axis, gap start,
+    gap end, shared start, shared end); None when they do not line up."""
+    ax, ay, aw, ah = a
+    bx, by, bw, bh = b
+    if _overlap(ay, ay + ah, by, by + bh) >= min_overlap:
+        left, right = (a, b) if ax <= bx else (b, a)
+        start, end = left[0] + left[2], right[0]
+        return "x", start, end, max(ay, by), min(ay + ah, by + bh)
+    if _overlap(ax, ax + aw, bx, bx + bw) >= min_overlap:
+        top, bottom = (a, b) if ay <= by else (b, a)
+        start, end = top[1] + top[3], bottom[1]
+        return "y", start, end, max(ax, bx), min(ax + aw, bx + bw)
+    return None
+
+
+def gap_is_flat(image: np.ndarray, gap: tuple[str, int, int, int, int], limit: float) -> bool:
+    """Whether the colour across the gap (each position's median along it) stays within
+    `limit` of the gap's middle: one bar, not frame, wall and frame again."""
+    axis, start, end, low, high = gap
+    inner = slice(start + 1, end - 1)  # the panes' anti-aliased edges are not the bar
+    along = slice(low + (high - low) // 5, high - (high - low) // 5)
+    strip = image[along, inner] if axis == "x" else image[inner, along].transpose(1, 0, 2)
+    if strip.shape[0] == 0 or strip.shape[1] < 3:
+        return True
+    profile = np.median(strip.astype(np.float32), axis=0)  # one colour per position across
+    middle = profile[len(profile) // 2]
+    return float(np.linalg.norm(profile - middle, axis=1).max()) <= limit
+
+
+def merged(blobs: list[Blob]) -> Blob:
+    """One region covering several: the convex hull of their outlines."""
+    hull = cv2.convexHull(np.concatenate([b.points for b in blobs]))
+    return blob_from_contour(hull)
+
+
+@register
+class MergePanes(Stage):
+    name = "merge_panes"
+    summary = "Merge rectangular regions split by a window's mullions or transoms into one."
+    Params = MergePanesParams
+    reads = ("contours", "image")
+    writes = ("contours",)
+
+    def _joinable(self, image: np.ndarray, a: Box, b: Box) -> bool:
+        p: MergePanesParams = self.params
+        gap = gap_between(a, b, p.min_overlap)
+        if gap is None:
+            return False
+        axis, start, end, _, _ = gap
+        extent = (max(a[0] + a[2], b[0] + b[2]) - min(a[0], b[0]) if axis == "x"
+                  else max(a[1] + a[3], b[1] + b[3]) - min(a[1], b[1]))
+        if end - start < -2 or end - start > max(p.min_gap_px, p.max_gap_fraction * extent):
+            return False
+        return end - start <= p.min_gap_px or gap_is_flat(image, gap, p.max_gap_step_levels)
+
+    def process(self, ctx: FrameContext) -> None:
+        p: MergePanesParams = self.params
+        panes = [b for b in ctx.contours if rectangularity(b) >= p.min_rectangularity]
+        others = [b for b in ctx.contours if rectangularity(b) < p.min_rectangularity]
+        groups = [[b] for b in panes]
+        changed = True
+        while changed:  # merge until stable: two lower panes first, then the one above them
+            changed = False
+            for i in range(len(groups)):
+                for j in range(i + 1, len(groups)):
+                    a = cv2.boundingRect(np.concatenate([b.points for b in groups[i]]))
+                    b = cv2.boundingRect(np.concatenate([b.points for b in groups[j]]))
+                    if self._joinable(ctx.image, a, b):
+                        groups[i] += groups.pop(j)
+                        changed = True
+                        break
+                if changed:
+                    break
+        # Each group takes the place of its first pane; the other panes leave the list.
+        first = {id(g[0]): g for g in groups}
+        kept = {id(b) for b in others} | set(first)
+        ctx.contours = [
+            b if id(b) not in first or len(first[id(b)]) == 1 else merged(first[id(b)])
+            for b in ctx.contours if id(b) in kept
+        ]
