@@ -171,8 +171,14 @@ def frame_step(profile: np.ndarray, texture: np.ndarray, p: FrameEdgesParams,
     run = slice(1, max(2, k - _EDGE_PX))
     if float(distance[run].max()) > p.max_spread * contrast:
         return None  # the run before the edge is not one flat colour across
-    if float(np.median(texture[run])) > max(p.min_contrast_levels, p.max_spread * contrast):
-        return None  # nor along the side
+    # Nor along the side, and no rougher than the wall beyond it: bricks between a window
+    # and its neighbour's smooth frame are not a frame.
+    beyond = texture[k + 1 + _EDGE_PX:k + 5 + _EDGE_PX]
+    allowed = p.max_spread * contrast
+    if beyond.size:
+        allowed = min(allowed, 1.5 * float(np.median(beyond)))
+    if float(np.median(texture[run])) > max(p.min_contrast_levels, allowed):
+        return None
     after = np.median(profile[k:k + 1 + _EDGE_PX], axis=0)
     jump = float(np.linalg.norm(after - frame))
     before = profile[max(0, k - 1 - _EDGE_PX)]
@@ -186,6 +192,16 @@ def frame_step(profile: np.ndarray, texture: np.ndarray, p: FrameEdgesParams,
     low, high = share[e - 1], share[e]
     fraction = (0.5 - low) / (high - low) if high > low else 0.5
     return e - 1 + float(np.clip(fraction, 0.0, 1.0))
+
+
+def consistent(steps: list[float | None]) -> list[float | None]:
+    """A frame's sides are about equally wide: keep the steps found on at least two sides
+    within a factor of two of their median; a lone step (a wall's far edge) is dropped."""
+    found = [s for s in steps if s is not None]
+    if len(found) < 2:
+        return [None] * len(steps)
+    middle = float(np.median(found))
+    return [s if s is not None and middle / 2 <= s <= 2 * middle else None for s in steps]
 
 
 def edge_offset(across: np.ndarray, min_contrast: float) -> float:
@@ -233,22 +249,26 @@ class FrameEdges(Stage):
         reach = int(np.ceil(p.max_frame_fraction * shorter + p.min_frame_px))
         # From 2: the pixel just outside the outline blends glass and frame.
         offsets = np.arange(2, reach + _WALL_PX, dtype=np.float32)
-        shifts = []
+        sides, steps = [], []
         for i in range(4):
             start, end = quad[i], quad[(i + 1) % 4]
             direction = (end - start) / max(float(np.hypot(*(end - start))), 1e-6)
             outward = np.array([direction[1], -direction[0]], np.float32)
             if outward @ ((start + end) / 2 - centre) < 0:
                 outward = -outward
+            sides.append((start, end, outward))
             profile, texture = side_profile(image, start, end, outward, offsets)
             step = frame_step(profile, texture, p, _WALL_PX)
-            if step is not None:
-                shifts.append(float(offsets[0]) + step)
-                continue
-            # No frame beyond: the region's own edge, to a fraction of a pixel (a contour
-            # runs through the centres of its edge pixels, inside the edge).
-            across, _ = side_profile(image, start, end, outward, _ACROSS)
-            shifts.append(edge_offset(across, p.min_contrast_levels))
+            steps.append(None if step is None else float(offsets[0]) + step)
+        steps = consistent(steps)
+        shifts = []
+        for (start, end, outward), step in zip(sides, steps, strict=True):
+            if step is None:
+                # No frame beyond: the region's own edge, to a fraction of a pixel (a contour
+                # runs through the centres of its edge pixels, inside the edge).
+                across, _ = side_profile(image, start, end, outward, _ACROSS)
+                step = edge_offset(across, p.min_contrast_levels)
+            shifts.append(step)
         if not any(shifts):
             return blob
         grown = blob_from_contour(grown_quad(quad, shifts).reshape(-1, 1, 2))

@@ -30,7 +30,7 @@ class MergePanesParams(Params):
         0.8, gt=0, le=1, description="a pane's area / its minimum-area rectangle, at least"
     )
     max_gap_fraction: float = Field(
-        0.15, ge=0, le=0.5,
+        0.12, ge=0, le=0.5,
         description="widest gap between panes, as a fraction of the pair's width or height",
     )
     min_gap_px: float = Field(4, ge=0, description="gaps up to this are always allowed, px")
@@ -66,17 +66,22 @@ def gap_between(a: Box, b: Box, min_overlap: float) -> tuple[str, int, int, int,
 
 
 def gap_is_flat(image: np.ndarray, gap: tuple[str, int, int, int, int], limit: float) -> bool:
-    """Whether the colour across the gap (each position's median along it) stays within
-    `limit` of the gap's middle: one bar, not frame, wall and frame again."""
+    """Whether the gap is one colour, as a bar is: across it (each position's median along
+    it stays within `limit` of the middle one: not frame, wall and frame again) and along it
+    (the median distance from those medians is within a quarter of `limit`: not brick)."""
     axis, start, end, low, high = gap
     inner = slice(start + 1, end - 1)  # the panes' anti-aliased edges are not the bar
     along = slice(low + (high - low) // 5, high - (high - low) // 5)
     strip = image[along, inner] if axis == "x" else image[inner, along].transpose(1, 0, 2)
     if strip.shape[0] == 0 or strip.shape[1] < 3:
         return True
-    profile = np.median(strip.astype(np.float32), axis=0)  # one colour per position across
+    strip = strip.astype(np.float32)
+    profile = np.median(strip, axis=0)  # one colour per position across
     middle = profile[len(profile) // 2]
-    return float(np.linalg.norm(profile - middle, axis=1).max()) <= limit
+    if float(np.linalg.norm(profile - middle, axis=1).max()) > limit:
+        return False
+    texture = np.median(np.linalg.norm(strip - profile[None], axis=2))
+    return float(texture) <= limit / 4
 
 
 def merged(blobs: list[Blob]) -> Blob:
