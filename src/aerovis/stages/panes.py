@@ -41,12 +41,24 @@ class MergePanesParams(Params):
         24, gt=0, le=442,
         description="largest colour change across the gap (BGR distance) for a bar, levels",
     )
+    min_bar_contrast_levels: float = Field(
+        6, ge=0, le=442,
+        description="a bar differs from the wall around the pair by at least this (BGR "
+        "distance); a strip of that wall between two windows does not",
+    )
 
 
 def _overlap(a0: int, a1: int, b0: int, b1: int) -> float:
     """Length shared by the ranges [a0, a1) and [b0, b1) over the shorter one's length."""
     shared = min(a1, b1) - max(a0, b0)
     return shared / max(1, min(a1 - a0, b1 - b0))
+
+
+def within(inner: Box, outer: Box) -> bool:
+    """Whether box `inner` lies inside box `outer`."""
+    return (inner[0] >= outer[0] and inner[1] >= outer[1]
+            and inner[0] + inner[2] <= outer[0] + outer[2]
+            and inner[1] + inner[3] <= outer[1] + outer[3])
 
 
 def gap_between(a: Box, b: Box, min_overlap: float) -> tuple[str, int, int, int, int] | None:
@@ -84,6 +96,28 @@ def gap_is_flat(image: np.ndarray, gap: tuple[str, int, int, int, int], limit: f
     return float(texture) <= limit / 4
 
 
+def wall_colour(image: np.ndarray, box: Box) -> np.ndarray:
+    """Median colour of a thin ring around `box`, far enough out to pass a frame."""
+    x, y, w, h = box
+    reach = int(0.3 * min(w, h)) + 4
+    height, width = image.shape[:2]
+    x0, y0 = max(0, x - reach), max(0, y - reach)
+    x1, y1 = min(width, x + w + reach), min(height, y + h + reach)
+    ring = np.zeros((y1 - y0, x1 - x0), bool)
+    ring[:, :] = True
+    ring[3:-3, 3:-3] = False
+    return np.median(image[y0:y1, x0:x1][ring].astype(np.float32), axis=0)
+
+
+def gap_colour(image: np.ndarray, gap: tuple[str, int, int, int, int]) -> np.ndarray:
+    """Median colour of the middle of the gap."""
+    axis, start, end, low, high = gap
+    middle = (start + end) // 2
+    along = slice(low + (high - low) // 5, high - (high - low) // 5)
+    strip = image[along, middle] if axis == "x" else image[middle, along]
+    return np.median(strip.reshape(-1, image.shape[2]).astype(np.float32), axis=0)
+
+
 def merged(blobs: list[Blob]) -> Blob:
     """One region covering several: the convex hull of their outlines."""
     hull = cv2.convexHull(np.concatenate([b.points for b in blobs]))
@@ -100,6 +134,8 @@ class MergePanes(Stage):
 
     def _joinable(self, image: np.ndarray, a: Box, b: Box) -> bool:
         p: MergePanesParams = self.params
+        if within(a, b) or within(b, a):
+            return True  # a pane inside the box of panes already merged
         gap = gap_between(a, b, p.min_overlap)
         if gap is None:
             return False
@@ -108,7 +144,14 @@ class MergePanes(Stage):
                   else max(a[1] + a[3], b[1] + b[3]) - min(a[1], b[1]))
         if end - start < -2 or end - start > max(p.min_gap_px, p.max_gap_fraction * extent):
             return False
-        return end - start <= p.min_gap_px or gap_is_flat(image, gap, p.max_gap_step_levels)
+        if end - start <= p.min_gap_px:
+            return True
+        if not gap_is_flat(image, gap, p.max_gap_step_levels):
+            return False
+        union = cv2.boundingRect(np.array([a[:2], (a[0] + a[2], a[1] + a[3]), b[:2],
+                                           (b[0] + b[2], b[1] + b[3])], np.int32))
+        contrast = np.linalg.norm(gap_colour(image, gap) - wall_colour(image, union))
+        return float(contrast) >= p.min_bar_contrast_levels
 
     def process(self, ctx: FrameContext) -> None:
         p: MergePanesParams = self.params

@@ -1,0 +1,198 @@
+"""The window stages on drawn walls with known geometry: `merge_panes` joins the panes of one
+window and nothing else, `frame_edges` finds the outer edge of a frame the mask missed and
+leaves a region alone where there is no frame, and `intensity_mask`'s bright factor follows
+the exposure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from aerovis.frame import Frame
+from aerovis.stages.base import FrameContext, StageSetup
+from aerovis.stages.contours import Contours, ContoursParams
+from aerovis.stages.frames import FrameEdges, FrameEdgesParams, frame_step
+from aerovis.stages.intensity import IntensityMask, IntensityMaskParams
+from aerovis.stages.panes import MergePanes, MergePanesParams
+
+SETUP = StageSetup(base_dir=Path("."))
+WALL = (172, 184, 190)
+GLASS = (60, 52, 45)
+
+
+def _wall(rng: np.random.Generator, brick: bool = False) -> np.ndarray:
+    """A 480x640 wall with sensor noise; brick: courses of shaded bricks and mortar (the head
+    joints fall 10 px off the windows' sides here; a joint lined up with a frame's edge is
+    left to the rendered facades)."""
+    image = np.empty((480, 640, 3), np.float32)
+    image[:] = WALL
+    if brick:
+        image[:] = (62, 80, 152)
+        for row in range(0, 480, 24):
+            offset = 10 if (row // 24) % 2 == 0 else 50
+            for col in range(-80 + offset, 640, 80):
+                image[row:row + 20, max(col, 0):col + 76] *= rng.uniform(0.8, 1.2)
+            image[row + 20:row + 24] = (158, 166, 172)
+        for row in range(0, 480, 24):
+            offset = 10 if (row // 24) % 2 == 0 else 50
+            for col in range(-80 + offset, 640, 80):
+                image[row:row + 20, max(col + 76, 0):col + 80] = (158, 166, 172)
+    image += rng.normal(0, 1.5, image.shape).astype(np.float32)
+    return image
+
+
+def _window(image: np.ndarray, box: tuple[int, int, int, int], frame_px: int,
+            frame_colour: tuple[int, int, int], bars: str = "cross", bar_px: int = 8) -> None:
+    """Frame, glass and bars (none, mullion, cross) in the [x, y, w, h] box."""
+    x, y, w, h = box
+    image[y:y + h, x:x + w] = frame_colour
+    gx, gy, gw, gh = x + frame_px, y + frame_px, w - 2 * frame_px, h - 2 * frame_px
+    image[gy:gy + gh, gx:gx + gw] = GLASS
+    if bars in ("mullion", "cross"):
+        mid = gx + gw // 2
+        image[gy:gy + gh, mid - bar_px // 2:mid + bar_px // 2] = frame_colour
+    if bars == "cross":
+        mid = gy + int(0.4 * gh)
+        image[mid - bar_px // 2:mid + bar_px // 2, gx:gx + gw] = frame_colour
+
+
+def _glass_regions(image: np.ndarray) -> FrameContext:
+    """Context with the dark regions (the panes) as contours."""
+    picture = np.clip(image + 0.5, 0, 255).astype(np.uint8)
+    ctx = FrameContext(frame=Frame("test", 0, None, picture), image=picture)
+    gray = cv2.cvtColor(picture, cv2.COLOR_BGR2GRAY)
+    ctx.mask = cv2.threshold(gray, 0.6 * float(np.median(gray)), 255, cv2.THRESH_BINARY_INV)[1]
+    Contours(ContoursParams(min_area_px=200), SETUP).process(ctx)
+    return ctx
+
+
+def _merge(ctx: FrameContext) -> FrameContext:
+    MergePanes(MergePanesParams(), SETUP).process(ctx)
+    return ctx
+
+
+@pytest.mark.parametrize("bars", ["mullion", "cross"])
+@pytest.mark.parametrize("bar_px", [4, 9, 14])
+def test_panes_of_one_window_merge_into_its_glass(bars: str, bar_px: int) -> None:
+    image = _wall(np.random.default_rng(bar_px))
+    _window(image, (200, 100, 240, 300), 16, (210, 214, 216), bars, bar_px)
+    ctx = _glass_regions(image)
+    assert len(ctx.contours) == (2 if bars == "mullion" else 4)
+    (merged,) = _merge(ctx).contours
+    assert np.allclose(merged.bbox, (216, 116, 208, 268), atol=1)
+
+
+def test_two_windows_side_by_side_stay_two() -> None:
+    """A narrow strip of plain wall between two frames: frame, wall and frame across it."""
+    image = _wall(np.random.default_rng(1))
+    _window(image, (100, 100, 180, 260), 14, (60, 70, 90), "none")
+    _window(image, (300, 100, 180, 260), 14, (60, 70, 90), "none")
+    ctx = _glass_regions(image)
+    assert len(ctx.contours) == 2
+    assert len(_merge(ctx).contours) == 2
+
+
+def test_two_windows_in_brick_stay_two() -> None:
+    """Two windows whose frames the mask took whole, a brick pier between them: the gap is
+    flat across (its medians along it are brick) but not along it."""
+    image = _wall(np.random.default_rng(2), brick=True)
+    _window(image, (100, 100, 180, 260), 14, (40, 44, 48), "none")
+    _window(image, (296, 100, 180, 260), 14, (40, 44, 48), "none")
+    ctx = _glass_regions(image)
+    assert len(ctx.contours) == 2
+    assert len(_merge(ctx).contours) == 2
+
+
+def test_a_hole_beside_a_window_is_not_merged() -> None:
+    image = _wall(np.random.default_rng(3))
+    _window(image, (100, 100, 180, 260), 14, (210, 214, 216), "mullion")
+    cv2.fillPoly(image, [np.array([[300, 200], [380, 150], [420, 260], [330, 330]])], GLASS)
+    ctx = _glass_regions(image)
+    assert len(_merge(ctx).contours) == 2
+
+
+def _frames(ctx: FrameContext, **params: float) -> FrameContext:
+    FrameEdges(FrameEdgesParams(**params), SETUP).process(ctx)
+    return ctx
+
+
+@pytest.mark.parametrize("frame_colour", [(150, 160, 166), (200, 206, 210), (90, 110, 140)])
+@pytest.mark.parametrize("brick", [False, True])
+def test_frame_edges_reach_the_outer_frame(frame_colour: tuple[int, int, int],
+                                           brick: bool) -> None:
+    """Frames near the wall's own brightness, darker or lighter, on plaster or brick."""
+    image = _wall(np.random.default_rng(4), brick=brick)
+    _window(image, (200, 90, 240, 300), 18, frame_colour, "cross", 10)
+    (region,) = _frames(_merge(_glass_regions(image))).contours
+    assert np.allclose(region.bbox, (200, 90, 240, 300), atol=1), region.bbox
+    assert region.area_px == pytest.approx(240 * 300, rel=0.02)
+
+
+def test_a_region_that_holds_its_frame_keeps_its_size() -> None:
+    """A dark frame already in the mask: beyond it is wall, so nothing grows."""
+    image = _wall(np.random.default_rng(5))
+    _window(image, (200, 90, 240, 300), 18, (40, 40, 44), "cross", 10)
+    (region,) = _frames(_glass_regions(image)).contours
+    assert np.allclose(region.bbox, (200, 90, 240, 300), atol=1), region.bbox
+    assert region.area_px == pytest.approx(240 * 300, rel=0.01)
+
+
+def test_a_lone_step_beyond_one_side_is_not_a_frame() -> None:
+    """A dark region with a wall of another colour 40 px to its left: one side only."""
+    image = _wall(np.random.default_rng(6))
+    image[:, :160] = (120, 130, 140)
+    image[100:400, 200:440] = GLASS
+    (region,) = _frames(_glass_regions(image)).contours
+    assert np.allclose(region.bbox, (200, 100, 240, 300), atol=1), region.bbox
+
+
+def test_frame_step_refuses_slow_shading() -> None:
+    ramp = np.linspace(150, 190, 60, dtype=np.float32)[:, None].repeat(3, axis=1)
+    assert frame_step(ramp, np.ones(60, np.float32), FrameEdgesParams(), 8) is None
+    step = np.full((60, 3), 190.0, np.float32)
+    step[:20] = 150.0
+    assert frame_step(step, np.ones(60, np.float32), FrameEdgesParams(), 8) == \
+        pytest.approx(19.5, abs=0.01)
+
+
+def test_bright_factor_follows_the_exposure() -> None:
+    """The same wall at a fifth of the light: a factor finds the white frame, an offset of
+    20 levels does not."""
+    image = _wall(np.random.default_rng(7))
+    _window(image, (250, 90, 120, 160), 12, (235, 238, 240), "none")
+    dim = image / 5
+    for picture, found in ((image, True), (dim, True)):
+        gray = cv2.cvtColor(np.clip(picture + 0.5, 0, 255).astype(np.uint8),
+                            cv2.COLOR_BGR2GRAY)
+        ctx = FrameContext(frame=Frame("t", 0, None, gray), image=gray, gray=gray)
+        params = IntensityMaskParams(dark=None, bright={"factor": 1.1, "offset": 0,
+                                                        "weak_factor": 1.04})
+        IntensityMask(params, SETUP).process(ctx)
+        assert (ctx.mask[100, 300] > 0) == found
+    gray = cv2.cvtColor(np.clip(dim + 0.5, 0, 255).astype(np.uint8), cv2.COLOR_BGR2GRAY)
+    ctx = FrameContext(frame=Frame("t", 0, None, gray), image=gray, gray=gray)
+    IntensityMask(IntensityMaskParams(dark=None, bright={}), SETUP).process(ctx)
+    assert ctx.mask[100, 300] == 0
+
+
+BAD_PARAMS = [
+    ("frame_edges: {max_frame_fraction: 2}", "max_frame_fraction"),
+    ("frame_edges: {min_contrast_levels: 0}", "min_contrast_levels"),
+    ("merge_panes: {max_gap_fraction: -0.1}", "max_gap_fraction"),
+    ("merge_panes: {gap_px: 3}", "unknown key 'gap_px'"),
+    ("intensity_mask: {bright: {factor: 1.1, weak_factor: 1.2}}", "weak_factor must be <="),
+]
+
+
+@pytest.mark.parametrize(("stage", "message"), BAD_PARAMS)
+def test_bad_window_stage_parameters_exit_2_with_one_line(cli, tmp_path: Path, stage: str,
+                                                          message: str) -> None:
+    pipeline = tmp_path / "p.yaml"
+    pipeline.write_text(f"version: 1\nstages:\n  - gray\n  - {stage}\n  - emit\n")
+    result = cli("validate", pipeline)
+    assert result.code == 2, result.stderr
+    assert message in result.stderr and result.stderr.count("\n") == 1
+    assert "Traceback" not in result.stderr
