@@ -1,7 +1,11 @@
 # Entry points (windows and holes) on a wall, robust to textured walls and far, small
 # openings. Openings are found as regions much darker (glass, interiors) or brighter (white
-# frames) than the wall itself, relative to the frame's own brightness, instead of from edges,
-# which a brick wall is full of. A closing joins frame, mullions and panes into one region.
+# frames) than the wall itself, relative to the frame's own brightness (factors, so a dark or
+# bright exposure passes the same pixels), instead of from edges, which a brick wall is full
+# of. A closing joins frame, mullions and panes into one region where the mask holds them;
+# where it holds only the panes, merge_panes joins them and frame_edges grows the outline from
+# the glass to the outer edge of the frame, so a window is one detection the size of its
+# opening.
 version: 1
 name: entry-points
 description: Windows and holes on plain or brick walls; metric area with a calibration.
@@ -14,8 +18,8 @@ stages:
   - morphology: {op: close, kernel_px: 7, shape: rect, iterations: 1}
   - morphology: {op: open, kernel_px: 5, shape: rect, iterations: 1}
   - contours: {retrieval: external, min_area_px: 1500}
-  # Panes split by bars that the mask missed become one window; its outline then grows from
-  # the glass to the outer edge of its frame where the frame is not already in the mask.
+  # Panes split by bars the mask missed become one window; its outline then grows from the
+  # glass to the outer edge of its frame where the frame is not already in the mask.
   - merge_panes
   - frame_edges
   - polygon: {epsilon_fraction: 0.02, hull: false}
