@@ -222,7 +222,8 @@ def main(argv: list[str] | None = None) -> None:
     if args.count:
         with tempfile.TemporaryDirectory() as tmp:
             held_out = render_held_out(Path(tmp), args.held_out_seed, args.count)
-            objects = sum(len(r["objects"]) for r in held_out)
+            objects = sum(len(r["objects"]) for r in held_out
+                          if r is not _calibration_row(held_out))
             print(f"held-out set (seed {args.held_out_seed}): {len(held_out) - 1} pictures, "
                   f"{objects} openings")
             for pipeline in pipelines:
