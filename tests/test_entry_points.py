@@ -102,3 +102,24 @@ def test_a_far_small_hole_survives_a_metric_threshold(cli, tmp_path: Path) -> No
     assert len(holes) == 1 and abs(holes[0]["area_m2"] - 0.2) < 0.02
     assert not [d for d in fixed["detections"] if d["label"] == "hole"]
     json.dumps(scaled)
+
+
+def test_a_held_out_set_renders_from_its_own_seed_and_scores(tmp_path: Path) -> None:
+    """benchmarks/field_accuracy.py and entry_points.py score sets rendered elsewhere: their
+    names carry the seed, so they never pass for the shipped pictures, and `root` finds them."""
+    rows = entry_points.render_held_out(tmp_path, seed=5, count=3)
+    render = sys.modules["render_facades"]
+    *facades, calibration = rows
+    assert calibration["file"] == "facades/calibration-type1-1m.jpg"
+    shipped = {row["file"] for row in FACADES}
+    for row in facades:
+        assert row["file"].startswith("facades/s5-") and row["file"] not in shipped
+        assert row["condition"] in render.CONDITIONS and abs(row["yaw_deg"]) <= 10
+        assert 2.0 <= row["distance_m"] <= 6.0
+        for obj in row["objects"]:
+            assert obj["label"] in ("window", "hole")
+            assert obj["label"] == "hole" or 1 <= obj["panes"] <= 4
+    score = entry_points.evaluate("entry-points", rows, root=tmp_path)
+    openings = sum(len(row["objects"]) for row in facades)
+    assert score["found"].endswith(f"/{openings}")
+    assert score["false_on_bare_walls"] == 0
