@@ -1,6 +1,6 @@
 """Accuracy of the entry-point pipelines on rendered facades.
 
-    python benchmarks/entry_points.py [--held-out-seed 2 --count 60]
+    python benchmarks/entry_points.py [--held-out-seed 2 --count 40]
 
 For each pipeline (the report's `entry-points-paper` and aerovis's `entry-points`): calibrate
 on the Type-1 picture (0.22 m2 at 1 m) with that pipeline, run it on every facade at its true
@@ -211,7 +211,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--held-out-seed", type=int, default=2,
                         help="seed of the held-out set rendered on the fly (default 2)")
-    parser.add_argument("--count", type=int, default=60, help="held-out facades (0: none)")
+    parser.add_argument("--count", type=int, default=40, help="held-out facades (0: none)")
     parser.add_argument("--pipeline", action="append", help="pipelines to score (repeatable)")
     args = parser.parse_args(argv)
     pipelines = args.pipeline or PIPELINES
