@@ -171,12 +171,12 @@ def frame_step(profile: np.ndarray, texture: np.ndarray, p: FrameEdgesParams,
     run = slice(1, max(2, k - _EDGE_PX))
     if float(distance[run].max()) > p.max_spread * contrast:
         return None  # the run before the edge is not one flat colour across
-    # Nor along the side, and no rougher than the wall beyond it: bricks between a window
+    # Nor along the side, nor much rougher than the wall beyond it: bricks between a window
     # and its neighbour's smooth frame are not a frame.
     beyond = texture[k + 1 + _EDGE_PX:k + 5 + _EDGE_PX]
     allowed = p.max_spread * contrast
     if beyond.size:
-        allowed = min(allowed, 1.5 * float(np.median(beyond)))
+        allowed = min(allowed, 2.0 * float(np.median(beyond)))
     if float(np.median(texture[run])) > max(p.min_contrast_levels, allowed):
         return None
     after = np.median(profile[k:k + 1 + _EDGE_PX], axis=0)
