@@ -39,15 +39,14 @@ def test_paper_pipeline_equals_the_reports_get_contours(cli) -> None:
 
 
 def test_entry_points_pipeline_meets_its_accuracy_goals() -> None:
-    """Issue 8's goals on the shipped facades (1-4 panes, field conditions). The facing-wall
-    area error is short of the 3 % goal (frames the wall's own colour, brick holes); the
-    bound here is what the pipeline reaches, so that it cannot get worse unnoticed."""
+    """Issue 8's goals on the shipped facades (1-4 panes, field conditions). One over-burnt
+    brick at the bottom of a brick wall is taken for a hole."""
     score = entry_points.evaluate("entry-points", FACADES)
     assert score["recall_pct"] >= 97, score
     assert score["classification_pct"] >= 97, score
     assert score["false_on_bare_walls"] == 0, score
     assert score["false_detections"] <= 1, score
-    assert score["area_error_facing_pct"] <= 4.5, score
+    assert score["area_error_facing_pct"] <= 3.0, score
     assert score["area_error_turned_pct"] <= 6.0, score
     assert score["box_iou_median"] >= 0.95, score
 

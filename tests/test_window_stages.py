@@ -196,3 +196,16 @@ def test_bad_window_stage_parameters_exit_2_with_one_line(cli, tmp_path: Path, s
     assert result.code == 2, result.stderr
     assert message in result.stderr and result.stderr.count("\n") == 1
     assert "Traceback" not in result.stderr
+
+
+def test_a_side_shaded_to_the_walls_colour_takes_the_width_the_others_show() -> None:
+    """The top of the frame lit to within two levels of the wall: no edge of its own to go
+    by, but near the width the other three sides show there is a faint one."""
+    image = _wall(np.random.default_rng(8))
+    _window(image, (200, 90, 240, 300), 18, (150, 160, 166), "none")
+    image[90:108, 200:440] = np.float32(WALL) + 1.2
+    image[90:108, 200:440] += np.random.default_rng(9).normal(0, 1.5, (18, 240, 3))
+    (region,) = _frames(_glass_regions(image)).contours
+    assert np.allclose(region.bbox, (200, 90, 240, 300), atol=1), region.bbox
+    without = _frames(_glass_regions(image), min_contrast_levels=50).contours[0]
+    assert without.bbox[1] > 100  # with no side found, nothing is guessed

@@ -194,6 +194,24 @@ def frame_step(profile: np.ndarray, texture: np.ndarray, p: FrameEdgesParams,
     return e - 1 + float(np.clip(fraction, 0.0, 1.0))
 
 
+def faint_step(profile: np.ndarray, expected: float, min_contrast: float) -> float | None:
+    """Where a profile crosses halfway from its colour next to the glass to the wall's, if
+    that happens within 40 % of the `expected` index and the two differ by `min_contrast`."""
+    low, high = int(np.floor(0.6 * expected)), int(np.ceil(1.4 * expected)) + 1
+    if low < 2 or high + _EDGE_PX + 2 > len(profile):
+        return None
+    frame = np.median(profile[1:low], axis=0)
+    wall = np.median(profile[high:high + _EDGE_PX + 4], axis=0)
+    contrast = float(np.linalg.norm(wall - frame))
+    if contrast < min_contrast:
+        return None
+    share = (profile - frame) @ (wall - frame) / contrast**2
+    for e in range(low, high + 1):
+        if share[e - 1] < 0.5 <= share[e]:
+            return e - 1 + float((0.5 - share[e - 1]) / (share[e] - share[e - 1]))
+    return None
+
+
 def consistent(steps: list[float | None]) -> list[float | None]:
     """A frame's sides are about equally wide: keep the steps found on at least two sides
     within a factor of two of their median; a lone step (a wall's far edge) is dropped."""
@@ -256,13 +274,20 @@ class FrameEdges(Stage):
             outward = np.array([direction[1], -direction[0]], np.float32)
             if outward @ ((start + end) / 2 - centre) < 0:
                 outward = -outward
-            sides.append((start, end, outward))
             profile, texture = side_profile(image, start, end, outward, offsets)
+            sides.append((start, end, outward, profile))
             step = frame_step(profile, texture, p, _WALL_PX)
             steps.append(None if step is None else float(offsets[0]) + step)
         steps = consistent(steps)
+        found = [step for step in steps if step is not None]
         shifts = []
-        for (start, end, outward), step in zip(sides, steps, strict=True):
+        for (start, end, outward, profile), step in zip(sides, steps, strict=True):
+            if step is None and found:
+                # The other sides show the frame's width: look for a fainter edge near it
+                # (a frame shaded to within a few levels of the wall on this side).
+                guided = faint_step(profile, float(np.median(found)) - float(offsets[0]),
+                                    p.min_contrast_levels / 2)
+                step = None if guided is None else float(offsets[0]) + guided
             if step is None:
                 # No frame beyond: the region's own edge, to a fraction of a pixel (a contour
                 # runs through the centres of its edge pixels, inside the edge).
