@@ -6,8 +6,12 @@ brightness (light grey on plaster, wood on brick), so the region stops at the gl
 area falls short of the opening by a quarter or more. For each side of every rectangular
 region this stage reads a colour profile outward, each position the median along the middle
 of the side, and looks for a frame: a flat run of one colour from the glass edge that then
-steps to the wall's colour. The side moves to that step, found to a fraction of a pixel; a
-side without such a run (the region already holds its frame, or there is none) stays.
+steps to the wall's colour. The side moves to that step, found to a fraction of a pixel.
+Steps must be found on two sides and agree in width; a side lit to within a few levels of
+the wall then takes a fainter step near that width. A side without a frame (the region
+already holds it, or there is none) moves only to its own edge, also to a fraction of a
+pixel. Regions a little short of rectangular are first opened to cut off what leaked into
+them, a dark brick touching a dark frame.
 """
 
 from __future__ import annotations
