@@ -3,9 +3,13 @@
 Seed report 001 (a search-and-rescue drone) finds windows and broken-wall holes on a
 building's outer wall in the front camera by Canny edges, dilation and polygon fitting, and
 turns their pixel areas into square metres. This script draws plain painted and brick walls
-seen by a 1280x720 pinhole camera (f = 900 px), facing the wall or yawed a few degrees, with
-framed windows of the report's four Table-3 sizes and jagged holes, and writes JPEG pictures,
-a calibration picture and exact per-object truth as JSON lines.
+seen by a 1280x720 pinhole camera (f = 900 px), facing the wall or yawed up to 10 degrees,
+with framed windows of the report's four Table-3 sizes (1 to 4 panes, frames of eight
+colours, glass reflecting sky and clouds) and jagged holes, in field conditions (colour
+casts, haze, dark and over-exposed pictures with sensor noise, heavy JPEG compression), and
+writes JPEG pictures, a calibration picture and exact per-object truth as JSON lines. The
+truth of a window is its outer frame. `--held-out-seed N` draws random facades instead, for
+a test set that was never looked at while choosing a pipeline's parameters.
 
 Geometry: the camera looks along +Z with x right and y down. The wall is a plane met by the
 optical axis at ``distance_m``; wall coordinates (u, v) are metres from that point, u along the
@@ -17,9 +21,9 @@ and area-averaging, so straight wall edges stay straight and anti-aliased.
 Pixel coordinates follow OpenCV: the centre of pixel (i, j) is at (i, j). Every random choice
 comes from ``numpy.random.default_rng`` with fixed seeds, so the bytes are the same run to run.
 
-Usage: ``python samples/render_facades.py [--out DIR]``; the default folder is ``facades``
-next to this script. The "file" of each truth row is relative to the parent of that folder
-(``samples/`` by default).
+Usage: ``python samples/render_facades.py [--out DIR] [--held-out-seed N --count K]``; the
+default folder is ``facades`` next to this script. The "file" of each truth row is relative
+to the parent of that folder (``samples/`` by default).
 """
 
 from __future__ import annotations
