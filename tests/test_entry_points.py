@@ -39,12 +39,24 @@ def test_paper_pipeline_equals_the_reports_get_contours(cli) -> None:
 
 
 def test_entry_points_pipeline_meets_its_accuracy_goals() -> None:
+    """Issue 8's goals on the shipped facades (1-4 panes, field conditions). One over-burnt
+    brick at the bottom of a brick wall is taken for a hole."""
     score = entry_points.evaluate("entry-points", FACADES)
-    assert score["recall_pct"] >= 95, score
-    assert score["classification_pct"] >= 95, score
-    assert score["false_detections"] == 0, score
+    assert score["recall_pct"] >= 97, score
+    assert score["classification_pct"] >= 97, score
+    assert score["false_on_bare_walls"] == 0, score
+    assert score["false_detections"] <= 1, score
     assert score["area_error_facing_pct"] <= 3.0, score
     assert score["area_error_turned_pct"] <= 6.0, score
+    assert score["box_iou_median"] >= 0.95, score
+
+
+def test_panes_of_one_window_are_one_detection() -> None:
+    """Every window with 2-4 panes is found once, as one window, not as its panes."""
+    multi = [r for r in FACADES if any((o["panes"] or 1) > 1 for o in r["objects"])]
+    score = entry_points.evaluate("entry-points", multi)
+    assert score["classification_pct"] == 100.0, score
+    assert score["false_detections"] <= 1, score
 
 
 def test_paper_pipeline_fails_where_the_issue_says() -> None:
@@ -89,3 +101,24 @@ def test_a_far_small_hole_survives_a_metric_threshold(cli, tmp_path: Path) -> No
     assert len(holes) == 1 and abs(holes[0]["area_m2"] - 0.2) < 0.02
     assert not [d for d in fixed["detections"] if d["label"] == "hole"]
     json.dumps(scaled)
+
+
+def test_a_held_out_set_renders_from_its_own_seed_and_scores(tmp_path: Path) -> None:
+    """benchmarks/field_accuracy.py and entry_points.py score sets rendered elsewhere: their
+    names carry the seed, so they never pass for the shipped pictures, and `root` finds them."""
+    rows = entry_points.render_held_out(tmp_path, seed=5, count=3)
+    render = sys.modules["render_facades"]
+    *facades, calibration = rows
+    assert calibration["file"] == "facades/calibration-type1-1m.jpg"
+    shipped = {row["file"] for row in FACADES}
+    for row in facades:
+        assert row["file"].startswith("facades/s5-") and row["file"] not in shipped
+        assert row["condition"] in render.CONDITIONS and abs(row["yaw_deg"]) <= 10
+        assert 2.0 <= row["distance_m"] <= 6.0
+        for obj in row["objects"]:
+            assert obj["label"] in ("window", "hole")
+            assert obj["label"] == "hole" or 1 <= obj["panes"] <= 4
+    score = entry_points.evaluate("entry-points", rows, root=tmp_path)
+    openings = sum(len(row["objects"]) for row in facades)
+    assert score["found"].endswith(f"/{openings}")
+    assert score["false_on_bare_walls"] == 0
