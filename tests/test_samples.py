@@ -54,6 +54,8 @@ def test_rendering_the_facades_gives_the_shipped_files(cli, tmp_path: Path) -> N
     for pipeline in ("entry-points", "entry-points-paper"):
         fresh = _detect(cli, tmp_path / "facades", "--pipeline", pipeline)
         shipped = _detect(cli, SAMPLES / "facades", "--pipeline", pipeline)
-        assert_detections_close(fresh, shipped, px=2.0)
+        # A window frame's edge found right at a threshold may flip on another CPU's pixels:
+        # allow two of the pictures to differ, and every other one within 2 px.
+        assert_detections_close(fresh, shipped, px=2.0, max_frames_differing=2)
     facades = list((SAMPLES / "facades").iterdir())
     assert sum(p.stat().st_size for p in facades) < 3 * 1024 * 1024
