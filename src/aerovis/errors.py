@@ -66,3 +66,9 @@ class StreamError(AerovisError):
     """A live stream never started, or was lost and did not come back (exit 4)."""
 
     exit_code = ExitCode.STREAM
+
+
+class OutputError(AerovisError):
+    """An output file or folder could not be written (exit 3)."""
+
+    exit_code = ExitCode.INPUT

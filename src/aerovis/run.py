@@ -14,6 +14,7 @@ from typing import Any, Protocol
 from aerovis.errors import InputError
 from aerovis.frame import frame_record
 from aerovis.pipeline.runtime import PipelineRunner
+from aerovis.sinks.frames import FrameSink, deliver
 from aerovis.sources.base import Source
 from aerovis.sources.prefetch import Prefetcher
 
@@ -55,7 +56,7 @@ class RunStats:
 def run_detect(
     runner: PipelineRunner,
     sources: Sequence[Source],
-    sinks: Sequence[Sink],
+    sinks: Sequence[Sink | FrameSink],
     progress: Progress | None = None,
     warn: Callable[[str], None] = lambda message: None,
     stop_requested: Callable[[], bool] = lambda: False,
@@ -86,8 +87,7 @@ def run_detect(
                 result = runner.process_frame(frame)
                 detections = result.detections
                 record = frame_record(frame, detections, result.fields)
-                for sink in sinks:
-                    sink.write(record)
+                deliver(sinks, frame, record)
                 stats.frames += 1
                 stats.detections += len(detections)
                 stats.frames_with_detections += bool(detections)

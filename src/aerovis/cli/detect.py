@@ -8,6 +8,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from types import FrameType
+from typing import Any
 
 import typer
 
@@ -25,6 +26,7 @@ from aerovis.pipeline.loader import load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import DEFAULT_PIPELINE, resolve_pipeline
 from aerovis.run import RunStats, run_detect
+from aerovis.sinks.annotate import open_annotate_sink
 from aerovis.sinks.jsonl import JsonlSink
 from aerovis.sinks.udp import UdpSink
 from aerovis.sources.base import FrameSelection
@@ -102,6 +104,15 @@ def detect(
     reconnect: int = typer.Option(
         0, "--reconnect", min=0, help="Live input: times to listen again after a loss (backoff)."
     ),
+    annotate: str | None = typer.Option(
+        None, "--annotate", rich_help_panel="Annotated output",
+        help="Also draw what was seen: a video input into this .mp4 (H.264), images into this "
+        "folder (same names), or udp://HOST:PORT as a live MPEG-TS stream (ffplay, VLC).",
+    ),
+    annotate_scale: float = typer.Option(
+        1.0, "--annotate-scale", rich_help_panel="Annotated output",
+        help="Shrink the annotated frames by this factor, e.g. 0.5.",
+    ),
     profile: bool = typer.Option(False, "--profile", help="Print time per stage on stderr."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress, warnings or summary."),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Also print the pipeline used."),
@@ -125,7 +136,9 @@ def detect(
     stream = StreamOptions(stream_format=stream_format, policy=live or "latest",  # type: ignore[arg-type]
                            timeout_s=timeout, reconnect=reconnect)
     sources = resolve_inputs(inputs, selection, messages.warn, stream, status=messages.info)
-    sinks = _open_sinks(out, messages)
+    sinks: list[Any] = _open_sinks(out, messages)
+    if annotate is not None:
+        sinks.append(open_annotate_sink(annotate, sources, annotate_scale, report=messages.info))
     runner = PipelineRunner(spec, profile=profile, distance_of=distance_of)
     stop = _StopFlag()
     bar = FrameProgress(messages.console) if messages.wants_progress() else None
@@ -138,8 +151,7 @@ def detect(
         silence_stdout()
         raise typer.Exit(ExitCode.OK) from None
     finally:
-        for sink in sinks:
-            sink.close()
+        _close_all(sinks)
     if profile:
         print(profile_table(runner.timings, stats.frames, stats.seconds), file=sys.stderr)
     for warning, frames in runner.warnings.items():
@@ -153,6 +165,18 @@ def _open_sinks(outs: list[str], messages: Messages) -> list[JsonlSink | UdpSink
     datagrams = [UdpSink(o, messages.warn) for o in outs if o.startswith("udp://")]
     files = [JsonlSink.to_file(Path(o)) for o in outs if not o.startswith("udp://")]
     return [*(files or [JsonlSink(sys.stdout)]), *datagrams]
+
+
+def _close_all(sinks: list[Any]) -> None:
+    """Close every sink, even when one fails; the first failure is raised afterwards."""
+    failure: BaseException | None = None
+    for sink in sinks:
+        try:
+            sink.close()
+        except Exception as exc:
+            failure = failure or exc
+    if failure is not None:
+        raise failure
 
 
 def _distance_source(

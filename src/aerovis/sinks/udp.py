@@ -13,18 +13,19 @@ from aerovis.sinks.jsonl import encode_record
 MAX_DATAGRAM = 65507
 
 
-def parse_udp_target(text: str) -> tuple[str, int]:
-    """`udp://HOST:PORT` to a resolved (address, port); refused unless HOST resolves."""
+def parse_udp_target(text: str, option: str = "--out") -> tuple[str, int]:
+    """`udp://HOST:PORT` to a resolved (address, port); refused unless HOST resolves.
+    `option` names the flag in the messages."""
     body = text.removeprefix("udp://").rstrip("/")
     host, sep, port_text = body.rpartition(":")
     host = host.strip("[]")
     if not sep or not host or not port_text.isdigit() or not 1 <= int(port_text) <= 65535:
-        raise UsageError(f"malformed --out {text!r}",
+        raise UsageError(f"malformed {option} {text!r}",
                          "write udp://HOST:PORT, e.g. udp://127.0.0.1:9000")
     try:
         info = socket.getaddrinfo(host, int(port_text), type=socket.SOCK_DGRAM)
     except socket.gaierror:
-        raise UsageError(f"--out {text!r}: host {host!r} does not resolve",
+        raise UsageError(f"{option} {text!r}: host {host!r} does not resolve",
                          "give a literal address or a resolvable name") from None
     address = info[0][4]
     return address[0], int(port_text)

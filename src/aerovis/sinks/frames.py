@@ -1,0 +1,31 @@
+"""Sinks that need the picture as well as the record (annotated video, images, streams).
+
+The detect loop hands every record to every sink through `deliver`: a sink with a
+`write_frame(frame, record)` method gets the frame too, any other gets `write(record)`.
+New sinks of either kind plug in here without touching the loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, Protocol, runtime_checkable
+
+from aerovis.frame import Frame
+
+
+@runtime_checkable
+class FrameSink(Protocol):
+    """A sink that draws or stores the frame's image with its record."""
+
+    def write_frame(self, frame: Frame, record: dict[str, Any]) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def deliver(sinks: Sequence[Any], frame: Frame, record: dict[str, Any]) -> None:
+    """Give one processed frame's record (and, to frame sinks, the frame) to every sink."""
+    for sink in sinks:
+        if isinstance(sink, FrameSink):
+            sink.write_frame(frame, record)
+        else:
+            sink.write(record)
