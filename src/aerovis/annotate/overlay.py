@@ -34,6 +34,8 @@ _FONT = cv2.FONT_HERSHEY_SIMPLEX
 _PASS_BGR = (40, 170, 40)
 _BLOCKED_BGR = (40, 40, 200)
 _MAX_EXTRA_CHARS = 48
+#: Frames at least this tall have room for the extra fields in each tag.
+_ROOMY_LINES = 540
 
 
 @dataclass(frozen=True)
@@ -48,7 +50,7 @@ class Style:
     @classmethod
     def for_shape(cls, shape: tuple[int, ...]) -> Style:
         size = min(shape[0], shape[1] * 9 / 16) / 720
-        return cls(line_px=max(2, round(2 * size)), font_scale=max(0.42, 0.6 * size),
+        return cls(line_px=max(2, round(2 * size)), font_scale=max(0.38, 0.6 * size),
                    text_px=max(1, round(1.6 * size)), pad_px=max(3, round(5 * size)))
 
 
@@ -102,7 +104,7 @@ def _draw_detection(overlay: Overlay, style: Style, detection: dict[str, Any],
         span = r + style.line_px
         overlay.regions.append(("circle", _clip((cx - span, cy - span, 2 * span + 1,
                                                  2 * span + 1), canvas.shape)))
-    lines = _tag_lines(detection)
+    lines = _tag_lines(detection, roomy=canvas.shape[0] >= _ROOMY_LINES)
     _draw_tag(overlay, style, lines, colour, (x, y, w, h), banner_bottom)
 
 
@@ -116,8 +118,10 @@ def _points(value: Any) -> np.ndarray | None:
     return np.round(points).astype(np.int32).reshape(-1, 1, 2)
 
 
-def _tag_lines(detection: dict[str, Any]) -> list[tuple[str, tuple[int, int, int] | None]]:
-    """The tag's text lines; a line with its own background colour (passable) says so."""
+def _tag_lines(detection: dict[str, Any], roomy: bool
+               ) -> list[tuple[str, tuple[int, int, int] | None]]:
+    """The tag's text lines; a line with its own background colour (passable) says so.
+    Other scalar fields are listed only on frames with room for them (`roomy`)."""
     head = str(detection.get("label", "?"))
     if detection.get("track_id") is not None:
         head += f" #{detection['track_id']}"
@@ -130,15 +134,16 @@ def _tag_lines(detection: dict[str, Any]) -> list[tuple[str, tuple[int, int, int
     width, height = detection.get("width_m"), detection.get("height_m")
     if isinstance(width, int | float) and isinstance(height, int | float):
         metric.append(f"{width:.2f}x{height:.2f} m")
-    if metric:
-        lines.append(("  ".join(metric), None))
     passable = detection.get("passable")
+    background = None
     if isinstance(passable, bool):
-        lines.append(("PASSABLE" if passable else "NOT PASSABLE",
-                      _PASS_BGR if passable else _BLOCKED_BGR))
+        metric.append("PASS" if passable else "NO PASS")
+        background = _PASS_BGR if passable else _BLOCKED_BGR
+    if metric:
+        lines.append(("  ".join(metric), background))
     extra = "  ".join(f"{key}={_short(value)}" for key, value in detection.items()
                       if key not in _SHOWN_KEYS and _is_scalar(value))
-    if extra:
+    if extra and roomy:
         lines.append((_cut(extra), None))
     return lines
 
@@ -175,13 +180,13 @@ def _draw_tag(overlay: Overlay, style: Style,
     tag_h = line_h * len(lines) + style.pad_px // 2
     x, y, _, h = box
     image_h, image_w = canvas.shape[:2]
-    if y - tag_h >= banner_bottom:
-        top = y - tag_h
-    elif y + h + tag_h <= image_h:
-        top = y + h
-    else:
-        top = max(0, y)
     left = max(0, min(x, image_w - tag_w))
+    candidates = [top for top, fits in ((y - tag_h, y - tag_h >= banner_bottom),
+                                        (y + h, y + h + tag_h <= image_h)) if fits]
+    candidates.append(max(0, y))  # inside the box, where nothing else fits
+    taken = [rect for kind, rect in overlay.regions if kind == "tag"]
+    top = next((t for t in candidates
+                if not any(_overlaps((left, t, tag_w, tag_h), r) for r in taken)), candidates[0])
     text_colour = _ink_for(colour)
     for row, ((text, background), (_, text_h, _)) in enumerate(zip(lines, sizes, strict=True)):
         row_top = top + row * line_h
@@ -191,6 +196,10 @@ def _draw_tag(overlay: Overlay, style: Style,
         cv2.putText(canvas, text, (left + style.pad_px, row_top + style.pad_px // 2 + text_h + 1),
                     _FONT, style.font_scale, ink, style.text_px, cv2.LINE_AA)
     overlay.regions.append(("tag", _clip((left, top, tag_w, tag_h), canvas.shape)))
+
+
+def _overlaps(a: Rect, b: Rect) -> bool:
+    return a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]
 
 
 def _ink_for(colour: tuple[int, int, int]) -> tuple[int, int, int]:
@@ -204,6 +213,8 @@ def _draw_banner(overlay: Overlay, style: Style, record: dict[str, Any]) -> Rect
     parts = [f"frame {record.get('frame', '?')}"]
     if isinstance(record.get("t"), int | float):
         parts.append(f"t {record['t']:.3f} s")
+    elif isinstance(record.get("source"), str):  # a still: its file name says which
+        parts.append(record["source"].replace("\\", "/").rsplit("/", 1)[-1])
     for key, value in record.items():
         if key not in _RECORD_KEYS and _is_scalar(value):
             parts.append(f"{key}: {_short(value)}")
