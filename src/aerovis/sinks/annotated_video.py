@@ -43,6 +43,7 @@ class AnnotatedVideoSink:
         self.path = path
         self._partial = path.with_name(f".{path.name}.partial")
         try:
+            self._partial.open("wb").close()  # FFmpeg opens the file late; fail before frame 1
             self._container = av.open(str(self._partial), mode="w", format="mp4")
         except (av.FFmpegError, OSError) as exc:
             raise OutputError(f"cannot write annotated video {path}: {_reason(exc)}",
