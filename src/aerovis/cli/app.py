@@ -9,7 +9,7 @@ import traceback
 import typer
 
 from aerovis import __version__
-from aerovis.cli import annotate, calibrate, detect, info
+from aerovis.cli import annotate, calibrate, detect, info, report
 from aerovis.cli.console import error, silence_stdout
 from aerovis.errors import AerovisError, ExitCode
 
@@ -51,6 +51,7 @@ def _root(
 
 app.command("detect")(detect.detect)
 app.command("annotate")(annotate.annotate)
+app.command("report")(report.report)
 app.command("calibrate")(calibrate.calibrate)
 app.command("validate")(info.validate)
 app.command("stages")(info.stages)
