@@ -150,7 +150,7 @@ def _histogram(pyplot: Any, values_of: dict[str, list[float]], x_label: str, nam
     if high == low:
         low, high = low - 0.5, high + 0.5
     bins = min(30, max(5, len(everything) // 4))
-    edges = [low + (high - low) * i / bins for i in range(bins + 1)]
+    edges = [low + (high - low) * i / bins for i in range(bins)] + [high]  # max included
     axes.hist([values_of[label] for label in labels], bins=edges, stacked=True,
               color=[_rgb(label) for label in labels], label=labels)
     axes.set_xlabel(x_label)
