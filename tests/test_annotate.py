@@ -13,9 +13,11 @@ import io
 import json
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -217,7 +219,7 @@ def test_live_annotated_stream_decodes_on_loopback() -> None:
 
 def test_latest_hand_over_drops_and_counts_instead_of_waiting() -> None:
     handled: list[int] = []
-    blocker = __import__("threading").Event()
+    blocker = threading.Event()
 
     def slow(item: int) -> None:
         blocker.wait(5)
@@ -367,3 +369,25 @@ def test_empty_or_broken_detections_files_exit_3(cli, tmp_path: Path) -> None:
                     "broken.jsonl:2: not a JSON line")
     _one_line_error(cli("annotate", CLIP, tmp_path / "none.jsonl", "-o", tmp_path / "x.mp4"), 3,
                     "no such detections file")
+
+
+def test_ctrl_c_leaves_a_complete_mp4_with_every_recorded_frame(tmp_path: Path) -> None:
+    video = tmp_path / "cut.mp4"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "aerovis", "detect", str(CLIP), "--pipeline",
+         str(Path(__file__).parent / "slow.yaml"), "--annotate", str(video)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "NO_COLOR": "1"},
+    )
+    assert process.stdout is not None and process.stderr is not None
+    first = process.stdout.readline()
+    process.send_signal(signal.SIGINT)
+    rest = process.stdout.read()
+    stderr = process.stderr.read()
+    process.wait(timeout=60)
+    assert process.returncode == 130, stderr
+    records = [json.loads(line) for line in [first, *rest.splitlines()]]
+    assert 1 <= len(records) < 150
+    assert len(_decode(str(video))) == len(records)
+    assert [p.name for p in tmp_path.iterdir()] == ["cut.mp4"]  # no partial file left
+    assert "Traceback" not in stderr
