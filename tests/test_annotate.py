@@ -391,3 +391,27 @@ def test_ctrl_c_leaves_a_complete_mp4_with_every_recorded_frame(tmp_path: Path) 
     assert len(_decode(str(video))) == len(records)
     assert [p.name for p in tmp_path.iterdir()] == ["cut.mp4"]  # no partial file left
     assert "Traceback" not in stderr
+
+
+def test_aerovis_itself_receives_the_annotated_stream_live(tmp_path: Path) -> None:
+    """A real FFmpeg receiver with the low-delay flags a player uses (aerovis's own udp://
+    input) opens the stream while it is sent, and sees the annotated frames."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    receiver = subprocess.Popen(
+        [sys.executable, "-m", "aerovis", "detect", f"udp://127.0.0.1:{port}", "--format",
+         "mpegts", "--live", "every", "--max-frames", "10", "--timeout", "30"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "NO_COLOR": "1"})
+    assert receiver.stderr is not None
+    assert "waiting for" in receiver.stderr.readline()
+    sender = run_process("detect", CLIP, "--max-frames", "90",
+                         "--annotate", f"udp://127.0.0.1:{port}", "-q")
+    stdout, stderr = receiver.communicate(timeout=60)
+    assert sender.returncode == 0, sender.stderr
+    assert receiver.returncode == 0, stderr
+    records = [json.loads(line) for line in stdout.splitlines()]
+    assert len(records) == 10
+    # The red obstacle is still found in the annotated frames the stream carried.
+    assert sum(bool(r["detections"]) for r in records) >= 5
