@@ -30,7 +30,7 @@ from aerovis.annotate.colours import label_colour
 from aerovis.annotate.overlay import Style, draw_record
 from aerovis.sinks.background import BackgroundWorker
 
-from conftest import CLIP, IMAGES, read_jsonl, run_process
+from conftest import CLIP, IMAGES, load_sample_script, read_jsonl, run_process
 from udp_tools import Receiver
 
 #: A pixel counts as drawn when a channel moved by more than this between input and output.
@@ -415,3 +415,29 @@ def test_aerovis_itself_receives_the_annotated_stream_live(tmp_path: Path) -> No
     assert len(records) == 10
     # The red obstacle is still found in the annotated frames the stream carried.
     assert sum(bool(r["detections"]) for r in records) >= 5
+
+
+def test_a_live_input_is_recorded_into_an_annotated_mp4(tmp_path: Path) -> None:
+    sender_script = load_sample_script("udp_send")
+    frames = sender_script.read_frames(CLIP)[:60]
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    video = tmp_path / "live.mp4"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "aerovis", "detect", f"udp://127.0.0.1:{port}", "--live", "every",
+         "--max-frames", "20", "--timeout", "30", "--annotate", str(video)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "NO_COLOR": "1"})
+    assert process.stderr is not None
+    assert "waiting for" in process.stderr.readline()
+    sender = threading.Thread(target=sender_script.send,
+                              args=(frames, f"udp://127.0.0.1:{port}"), daemon=True)
+    sender.start()
+    stdout, stderr = process.communicate(timeout=60)
+    sender.join(timeout=30)
+    assert process.returncode == 0, stderr
+    records = [json.loads(line) for line in stdout.splitlines()]
+    decoded = _decode(str(video))
+    assert len(decoded) == len(records) == 20
+    assert decoded[0].shape == (720, 1280, 3)
