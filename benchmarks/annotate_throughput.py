@@ -9,7 +9,9 @@ All runs read the same 1280x720 H.264 clip (rendered once by `samples/render.py`
   /dev/null;
 - **aerovis detect --annotate out.mp4**: the same plus the annotated MP4 sink;
 - **aerovis detect --annotate udp://**: the same with the live MPEG-TS sink to a loopback
-  port, frames the encoder could not keep up with dropped and counted.
+  port, frames the encoder could not keep up with dropped and counted;
+- **--annotate-scale 0.5**, and the `person` pipeline with and without `--annotate` (on its
+  first 150 frames, where the default model is installed).
 
     python benchmarks/annotate_throughput.py [--frames 600] [--rounds 3]
 
@@ -89,12 +91,14 @@ def bare_loop_annotated(path: Path) -> int:
     return count
 
 
-def _detect(path: Path, extra_sinks: list) -> int:  # type: ignore[type-arg]
-    runner = PipelineRunner(load_pipeline_file(resolve_pipeline("red-obstacle")))
+def _detect(path: Path, extra_sinks: list, pipeline: str = "red-obstacle",  # type: ignore[type-arg]
+            max_frames: int | None = None) -> int:
+    runner = PipelineRunner(load_pipeline_file(resolve_pipeline(pipeline)))
+    selection = FrameSelection(max_frames=max_frames)
     with open(os.devnull, "w") as devnull:
         sinks = [JsonlSink(devnull), *extra_sinks]
         try:
-            stats = run_detect(runner, [VideoSource(path, FrameSelection())], sinks)
+            stats = run_detect(runner, [VideoSource(path, selection)], sinks)
         finally:
             for sink in extra_sinks:
                 sink.close()
@@ -108,6 +112,33 @@ def detect_plain(path: Path) -> int:
 def detect_annotated_file(path: Path) -> int:
     out = SCRATCH / "aerovis-bench-annotated.mp4"
     return _detect(path, [AnnotatedVideoSink(out, rate=video_rate(path))])
+
+
+def detect_annotated_half(path: Path) -> int:
+    out = SCRATCH / "aerovis-bench-annotated-half.mp4"
+    return _detect(path, [AnnotatedVideoSink(out, rate=video_rate(path), scale=0.5)])
+
+
+#: The person pipeline is about 7x slower than red-obstacle: fewer frames keep rounds short.
+PERSON_FRAMES = 150
+
+
+def person_plain(path: Path) -> int:
+    return _detect(path, [], pipeline="person", max_frames=PERSON_FRAMES)
+
+
+def person_annotated(path: Path) -> int:
+    out = SCRATCH / "aerovis-bench-person.mp4"
+    return _detect(path, [AnnotatedVideoSink(out, rate=video_rate(path))], pipeline="person",
+                   max_frames=PERSON_FRAMES)
+
+
+def person_available() -> bool:
+    try:
+        load_pipeline_file(resolve_pipeline("person"))
+    except Exception:  # the default model package is not installed
+        return False
+    return True
 
 
 _STREAM_COUNTS: list[tuple[int, int]] = []
@@ -151,7 +182,11 @@ def main() -> None:
         "aerovis detect": detect_plain,
         "aerovis detect --annotate out.mp4": detect_annotated_file,
         "aerovis detect --annotate udp://": detect_annotated_stream,
+        "aerovis detect --annotate-scale 0.5": detect_annotated_half,
     }
+    if person_available():
+        runs["person pipeline"] = person_plain
+        runs["person pipeline --annotate out.mp4"] = person_annotated
     rates: dict[str, list[float]] = {name: [] for name in runs}
     for _ in range(args.rounds):
         for name, job in runs.items():
@@ -164,6 +199,11 @@ def main() -> None:
     plain = medians["aerovis detect"]
     annotated = medians["aerovis detect --annotate out.mp4"]
     print(f"  ratio with/without --annotate (file): {annotated / plain:.2f}  (goal >= 0.7)")
+    print(f"  ratio with/without, --annotate-scale 0.5: "
+          f"{medians['aerovis detect --annotate-scale 0.5'] / plain:.2f}")
+    if "person pipeline" in medians:
+        print(f"  ratio with/without, person pipeline ({PERSON_FRAMES} frames): "
+              f"{medians['person pipeline --annotate out.mp4'] / medians['person pipeline']:.2f}")
     print(f"  ratio aerovis --annotate / bare loop + annotate: "
           f"{annotated / medians['bare loop + annotate']:.2f}")
     sent = [s for s, _ in _STREAM_COUNTS]

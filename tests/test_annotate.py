@@ -441,3 +441,15 @@ def test_a_live_input_is_recorded_into_an_annotated_mp4(tmp_path: Path) -> None:
     decoded = _decode(str(video))
     assert len(decoded) == len(records) == 20
     assert decoded[0].shape == (720, 1280, 3)
+
+
+def test_a_truncated_video_still_gives_a_complete_mp4(cli, tmp_path: Path) -> None:
+    cut = tmp_path / "cut.mp4"
+    data = CLIP.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    out, video = tmp_path / "cut.jsonl", tmp_path / "seen.mp4"
+    result = cli("detect", cut, "--out", out, "--annotate", video)
+    assert result.code == 3 and "truncated" in result.stderr
+    records = read_jsonl(out)
+    assert 10 < len(records) < 150
+    assert len(_decode(str(video))) == len(records)
