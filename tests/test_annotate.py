@@ -453,3 +453,14 @@ def test_a_truncated_video_still_gives_a_complete_mp4(cli, tmp_path: Path) -> No
     records = read_jsonl(out)
     assert 10 < len(records) < 150
     assert len(_decode(str(video))) == len(records)
+
+
+def test_a_refused_annotate_target_leaves_the_out_file_alone(cli, tmp_path: Path) -> None:
+    out = tmp_path / "det.jsonl"
+    out.write_text("kept\n")
+    result = cli("detect", CLIP, "--out", out, "--annotate", tmp_path)
+    assert result.code == 2 and out.read_text() == "kept\n"
+    result = cli("detect", CLIP, "--out", tmp_path / "no" / "det.jsonl",
+                 "--annotate", tmp_path / "a.mp4")
+    # (--out's own exit code is another test's business)
+    assert result.code != 0 and list(tmp_path.iterdir()) == [out]  # no partial MP4 left

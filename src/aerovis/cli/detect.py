@@ -136,9 +136,15 @@ def detect(
     stream = StreamOptions(stream_format=stream_format, policy=live or "latest",  # type: ignore[arg-type]
                            timeout_s=timeout, reconnect=reconnect)
     sources = resolve_inputs(inputs, selection, messages.warn, stream, status=messages.info)
-    sinks: list[Any] = _open_sinks(out, messages)
+    # The annotation target is checked first: a refused one must not have truncated --out.
+    sinks: list[Any] = []
     if annotate is not None:
         sinks.append(open_annotate_sink(annotate, sources, annotate_scale, report=messages.info))
+    try:
+        sinks[:0] = _open_sinks(out, messages)
+    except BaseException:
+        _close_all(sinks)
+        raise
     runner = PipelineRunner(spec, profile=profile, distance_of=distance_of)
     stop = _StopFlag()
     bar = FrameProgress(messages.console) if messages.wants_progress() else None
