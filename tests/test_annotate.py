@@ -464,3 +464,23 @@ def test_a_refused_annotate_target_leaves_the_out_file_alone(cli, tmp_path: Path
                  "--annotate", tmp_path / "a.mp4")
     # (--out's own exit code is another test's business)
     assert result.code != 0 and list(tmp_path.iterdir()) == [out]  # no partial MP4 left
+
+
+def test_a_stream_that_cannot_send_is_reported_and_detection_goes_on() -> None:
+    from aerovis.errors import OutputError
+    from aerovis.frame import Frame
+    from aerovis.sinks.annotated_stream import AnnotatedStreamSink
+
+    messages: list[str] = []
+    sink = AnnotatedStreamSink("udp://127.0.0.1:9", report=messages.append)
+
+    def unreachable(packets) -> None:  # what a dead route looks like to the muxer
+        raise OutputError("cannot write udp://127.0.0.1:9: Network is unreachable")
+
+    sink._encoder._mux = unreachable  # type: ignore[method-assign]
+    image = cv2.imread(str(sorted(IMAGES.glob("*.png"))[0]))
+    for index in range(5):
+        sink.write_frame(Frame("cam", index, None, image), {"frame": index, "detections": []})
+    sink.close()  # no exception: the failures are counted, not raised
+    assert sink.send_failures + sink.dropped == 5 and sink.send_failures >= 1
+    assert any("sending failed" in m and "unreachable" in m for m in messages)

@@ -56,6 +56,8 @@ class AnnotatedStreamSink:
         self._worker: BackgroundWorker[tuple[Frame, dict[str, Any]]] = BackgroundWorker(
             self._encode, policy="latest", name="aerovis-annotate-udp")
         self._closed = False
+        self.send_failures = 0
+        self._first_failure: str | None = None
 
     @property
     def frames(self) -> int:
@@ -77,7 +79,11 @@ class AnnotatedStreamSink:
             self._started = now
         pts = max(int((now - self._started) / _TIME_BASE), self._last_pts + 1)
         self._last_pts = pts
-        self._encoder.encode(draw_record(frame.image, record).image, pts, _TIME_BASE)
+        try:
+            self._encoder.encode(draw_record(frame.image, record).image, pts, _TIME_BASE)
+        except OutputError as exc:  # no route to the player for now: keep detecting
+            self.send_failures += 1
+            self._first_failure = self._first_failure or exc.message
 
     def close(self) -> None:
         """Send what the encoder holds, close the socket, and say what was sent and dropped."""
@@ -87,7 +93,12 @@ class AnnotatedStreamSink:
         try:
             self._worker.close()
             self._encoder.finish()
+        except OutputError as exc:  # the last packets had no route either
+            self._first_failure = self._first_failure or exc.message
         finally:
             self._container.close()
         self._report(f"annotated stream {self.target}: {self.frames} frame(s) sent, "
                      f"{self.dropped} dropped while the encoder was busy")
+        if self.send_failures:
+            self._report(f"annotated stream {self.target}: sending failed for "
+                         f"{self.send_failures} frame(s) ({self._first_failure})")
