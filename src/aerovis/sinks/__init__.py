@@ -1,1 +1,2 @@
-"""Result sinks: JSON lines to a stream or a file."""
+"""Result sinks: JSON lines to a stream, a file or UDP; annotated frames to an MP4, an image
+folder or a live stream (the frame sinks, see `frames.py`)."""
