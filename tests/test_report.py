@@ -273,3 +273,14 @@ def test_without_matplotlib_one_line_names_the_extra(cli, tmp_path: Path,
     assert cli("detect", CLIP, "--max-frames", "3", "--out", records, "-q").code == 0
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     _one_line_error(cli("report", records), 2, "pip install 'aerovis[report]'")
+
+
+def test_contact_sheet_of_an_image_folder(cli, tmp_path: Path) -> None:
+    records = tmp_path / "images.jsonl"
+    assert cli("detect", SAMPLES / "images", "--out", records, "-q").code == 0
+    result = cli("report", records, "--input", SAMPLES / "images", "-o", tmp_path / "r.html")
+    assert result.code == 0, result.stderr
+    page = Page((tmp_path / "r.html").read_text())
+    with_detections = [r for r in read_jsonl(records) if r["detections"]]
+    assert len(page.thumb_frames) == len(with_detections) >= 2
+    assert f"{len(with_detections)} thumbnail(s)" in result.stderr
