@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import socket
 import statistics
 import subprocess
@@ -154,10 +155,17 @@ def detect_annotated_stream(path: Path) -> int:
     return frames
 
 
-def timed(work: Callable[[Path], int], path: Path) -> float:
-    started = time.perf_counter()
+def _cpu_seconds() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+def timed(work: Callable[[Path], int], path: Path) -> tuple[float, float]:
+    """Frames per second of one run of `work`, and the process's CPU ms per frame (all
+    threads: a load-independent view of what the work costs)."""
+    started, cpu = time.perf_counter(), _cpu_seconds()
     frames = work(path)
-    return frames / (time.perf_counter() - started)
+    return frames / (time.perf_counter() - started), 1000 * (_cpu_seconds() - cpu) / frames
 
 
 def peak_rss_mib(path: Path) -> float:
@@ -188,14 +196,18 @@ def main() -> None:
         runs["person pipeline"] = person_plain
         runs["person pipeline --annotate out.mp4"] = person_annotated
     rates: dict[str, list[float]] = {name: [] for name in runs}
+    cpu_ms: dict[str, list[float]] = {name: [] for name in runs}
     for _ in range(args.rounds):
         for name, job in runs.items():
-            rates[name].append(timed(job, path))
+            rate, cost = timed(job, path)
+            rates[name].append(rate)
+            cpu_ms[name].append(cost)
     print(f"clip: {path.name}, {args.frames} frames 1280x720 H.264, {os.cpu_count()} cores, "
           f"median of {args.rounds} rounds")
     medians = {name: statistics.median(values) for name, values in rates.items()}
     for name, rate in medians.items():
-        print(f"  {name:<36} {rate:8.1f} frames/s")
+        print(f"  {name:<36} {rate:8.1f} frames/s  {statistics.median(cpu_ms[name]):6.2f} ms CPU "
+              "a frame")
     plain = medians["aerovis detect"]
     annotated = medians["aerovis detect --annotate out.mp4"]
     print(f"  ratio with/without --annotate (file): {annotated / plain:.2f}  (goal >= 0.7)")
