@@ -13,7 +13,7 @@ from types import FrameType
 import typer
 
 from aerovis import __version__
-from aerovis.cli import calibrate, detect, info, models
+from aerovis.cli import annotate, calibrate, detect, info, models, report
 from aerovis.cli import eval as eval_cli
 from aerovis.cli import tune as tune_cli
 from aerovis.cli.console import Terminated, error, silence_stdout
@@ -55,6 +55,8 @@ def _root(
 
 
 app.command("detect")(detect.detect)
+app.command("annotate")(annotate.annotate)
+app.command("report")(report.report)
 app.command("calibrate")(calibrate.calibrate)
 app.command("validate")(info.validate)
 app.command("stages")(info.stages)

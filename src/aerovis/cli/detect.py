@@ -8,6 +8,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from types import FrameType
+from typing import Any
 
 import typer
 
@@ -31,6 +32,7 @@ from aerovis.pipeline.loader import PipelineSpec, load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import DEFAULT_PIPELINE, resolve_pipeline
 from aerovis.run import RunStats, run_detect
+from aerovis.sinks.annotate import open_annotate_sink
 from aerovis.sinks.jsonl import JsonlSink
 from aerovis.sinks.udp import UdpSink
 from aerovis.sources.base import FrameSelection
@@ -119,6 +121,15 @@ def detect(
     reconnect: int = typer.Option(
         0, "--reconnect", min=0, help="Live input: times to listen again after a loss (backoff)."
     ),
+    annotate: str | None = typer.Option(
+        None, "--annotate", rich_help_panel="Annotated output",
+        help="Also draw what was seen: a video input into this .mp4 (H.264), images into this "
+        "folder (same names), or udp://HOST:PORT as a live MPEG-TS stream (ffplay, VLC).",
+    ),
+    annotate_scale: float = typer.Option(
+        1.0, "--annotate-scale", rich_help_panel="Annotated output",
+        help="Shrink the annotated frames by this factor, e.g. 0.5.",
+    ),
     profile: bool = typer.Option(False, "--profile", help="Print time per stage on stderr."),
     quiet: bool = typer.Option(
         False, "--quiet", "-q",
@@ -151,9 +162,19 @@ def detect(
     _check_distance_is_used(spec, distance_of, camera, messages)
     read = [*files_read(sources), *(p for p in (spec.path, calibration, distance_log) if p)]
     files_out = [("--out", Path(o)) for o in out if not o.startswith("udp://") and not is_stdout(o)]
+    if annotate is not None and not annotate.startswith("udp://"):
+        files_out.append(("--annotate", Path(annotate)))
     refuse_outputs_that_are_inputs(files_out, read)
-    refuse_unwritable_outputs(files_out)
-    sinks = _open_sinks(out, messages)
+    refuse_unwritable_outputs([(o, p) for o, p in files_out if o == "--out"])
+    # The annotation target is opened first: a refused one must not have truncated --out.
+    sinks: list[Any] = []
+    if annotate is not None:
+        sinks.append(open_annotate_sink(annotate, sources, annotate_scale, report=messages.info))
+    try:
+        sinks[:0] = _open_sinks(out, messages)
+    except BaseException:
+        _close_all(sinks)
+        raise
     runner = PipelineRunner(spec, profile=profile, distance_of=distance_of)
     stop = _StopFlag()
     bar = _progress(messages, [source.expected_frames() for source in sources])
@@ -166,8 +187,7 @@ def detect(
         silence_stdout()
         raise typer.Exit(ExitCode.OK) from None
     finally:
-        for sink in sinks:
-            sink.close()
+        _close_all(sinks)
     if profile:
         print(profile_table(runner.timings, stats.frames, stats.seconds), file=sys.stderr)
     for warning, frames in runner.warnings.items():
@@ -216,6 +236,16 @@ def _check_distance_is_used(
         )
     messages.warn(f"pipeline {spec.name!r} has no stage that works in metres; the distance "
                   "is not used")
+def _close_all(sinks: list[Any]) -> None:
+    """Close every sink, even when one fails; the first failure is raised afterwards."""
+    failure: BaseException | None = None
+    for sink in sinks:
+        try:
+            sink.close()
+        except Exception as exc:
+            failure = failure or exc
+    if failure is not None:
+        raise failure
 
 
 def _distance_source(
