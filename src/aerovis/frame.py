@@ -92,3 +92,16 @@ def frame_record(
         record[key] = _plain(value)
     record["detections"] = [d.to_record() for d in detections]
     return record
+
+
+def event_record(frame: Frame, event: dict[str, Any]) -> dict[str, Any]:
+    """The JSON-lines record of one event (schema event-record.v1): where and when, then the
+    `event` and what caused it. It follows its frame's record in the stream."""
+    record: dict[str, Any] = {
+        "source": frame.source,
+        "frame": frame.index,
+        "t": None if frame.t is None else round(frame.t, 3),
+    }
+    for key, value in event.items():
+        record[key] = _plain(value)
+    return record

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from aerovis.errors import InputError
-from aerovis.frame import frame_record
+from aerovis.frame import event_record, frame_record
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.sources.base import Source
 from aerovis.sources.prefetch import Prefetcher
@@ -47,6 +47,7 @@ class RunStats:
     frames: int = 0
     frames_with_detections: int = 0
     detections: int = 0
+    events: int = 0
     seconds: float = 0.0
     read_failures: list[str] = field(default_factory=list)
     interrupted: bool = False
@@ -88,6 +89,11 @@ def run_detect(
                 record = frame_record(frame, detections, result.fields)
                 for sink in sinks:
                     sink.write(record)
+                for event in result.events:  # after their frame's record, in order
+                    event_line = event_record(frame, event)
+                    for sink in sinks:
+                        sink.write(event_line)
+                stats.events += len(result.events)
                 stats.frames += 1
                 stats.detections += len(detections)
                 stats.frames_with_detections += bool(detections)

@@ -7,7 +7,7 @@ stage wrote. Every error names the file, the line and the key path.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,8 @@ class PipelineSpec:
     description: str
     path: Path | None
     stages: list[Stage]
+    #: Problems that do not stop the pipeline (e.g. a rule for a label no stage emits).
+    warnings: list[str] = field(default_factory=list)
 
 
 class _Reporter:
@@ -119,7 +121,8 @@ def load_pipeline_text(
     setup = StageSetup(base_dir=base_dir, calibration=calibration)
     stages = [_build_stage(i, item, setup, report) for i, item in enumerate(raw_stages)]
     _check_data_flow(stages, report)
-    return PipelineSpec(name=name, description=description, path=path, stages=stages)
+    return PipelineSpec(name=name, description=description, path=path, stages=stages,
+                        warnings=_label_warnings(stages, report))
 
 
 def _check_version(top: dict[str, Any], report: _Reporter) -> None:
@@ -200,3 +203,24 @@ def _check_data_flow(stages: list[Stage], report: _Reporter) -> None:
             ("stages",), "no stage writes detections, so every record would be empty",
             "end the pipeline with `emit` (or a detector stage)",
         )
+
+
+def _label_warnings(stages: list[Stage], report: _Reporter) -> list[str]:
+    """A warning for each label a stage's parameters name that no stage before it emits, when
+    every stage writing detections says which labels it gives."""
+    known: set[str] = set()
+    warnings = []
+    for index, stage in enumerate(stages):
+        used = stage.labels_used() - known
+        if used:
+            label = sorted(used)[0]
+            emits = ", ".join(sorted(known)) or "none"
+            warnings.append(f"{report.where(('stages', index, stage.name))}: no earlier stage "
+                            f"emits label {label!r} (labels emitted: {emits}), so its rule "
+                            "never matches; check the spelling")
+        emitted = stage.labels_emitted()
+        if emitted is None and "detections" in stage.slots_written() \
+                and "detections" not in stage.slots_read():
+            return []  # a detector that cannot say its labels: nothing to check against
+        known |= emitted or set()
+    return warnings

@@ -19,6 +19,8 @@ class FrameResult:
 
     detections: list[Detection]
     fields: dict[str, Any]
+    #: Event records (`event` and its causes) from an `events` stage, in order.
+    events: list[dict[str, Any]] = field(default_factory=list)
 
 
 @dataclass
@@ -75,4 +77,4 @@ class PipelineRunner:
                 timing.seconds += time.perf_counter() - started
                 timing.calls += 1
         self.warnings.update(set(ctx.warnings))
-        return FrameResult(ctx.detections, ctx.fields)
+        return FrameResult(ctx.detections, ctx.fields, ctx.events)

@@ -8,16 +8,21 @@ from aerovis.stages import (
     detect,
     edges,
     emit,
+    events,
     filters,
     intensity,
     metric,
     morphology,
     polygon,
+    steering,
+    track,
+    ttc,
     undistort,
 )
 from aerovis.stages.base import REGISTRY, FrameContext, Stage
 
 __all__ = [
     "REGISTRY", "FrameContext", "Stage", "circle", "classify", "color", "contours", "detect",
-    "edges", "emit", "filters", "intensity", "metric", "morphology", "polygon", "undistort",
+    "edges", "emit", "events", "filters", "intensity", "metric", "morphology", "polygon",
+    "steering", "track", "ttc", "undistort",
 ]

@@ -31,6 +31,9 @@ SLOTS: dict[str, str] = {
     "contours": "candidate regions (contours with area, box and centre)",
     "polygons": "the contours' simplified polygons (vertex counts), from `polygon`",
     "detections": "labelled detections written to the output",
+    "tracks": "the detections carry track ids (`track_id`), from `track`",
+    "ttc": "the tracked detections carry `ttc_s`, from `time_to_contact`",
+    "events": "event records written after the frame's record, from `events`",
 }
 
 
@@ -61,6 +64,8 @@ class FrameContext:
     warnings: list[str] = field(default_factory=list)
     contours: list[Blob] = field(default_factory=list)
     detections: list[Detection] = field(default_factory=list)
+    #: Event records (`event`, what caused it) the runner writes after the frame's record.
+    events: list[dict[str, Any]] = field(default_factory=list)
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,6 +75,8 @@ class StageSetup:
 
     base_dir: Path
     calibration: Calibration | None = None
+    #: The camera's horizontal field of view (`--hfov-deg`), for angles without a calibration.
+    hfov_deg: float | None = None
 
     def resolve(self, path: str | Path) -> Path:
         """A path from a pipeline file: relative ones are relative to that file's folder."""
@@ -99,6 +106,14 @@ class Stage:
     def slots_written(self) -> tuple[str, ...]:
         """Slots this instance writes (may depend on its parameters)."""
         return self.writes
+
+    def labels_emitted(self) -> frozenset[str] | None:
+        """Labels this stage may give detections (None: it writes none, or cannot say)."""
+        return None
+
+    def labels_used(self) -> frozenset[str]:
+        """Labels this stage's parameters name (the loader warns about any no stage emits)."""
+        return frozenset()
 
     def reset(self) -> None:
         """Forget what earlier frames left behind; called at the start of every source."""

@@ -79,6 +79,10 @@ class Classify(Stage):
         super().__init__(params, setup)
         self._needs_polygons = any(rule.vertices is not None for rule in params.rules)
 
+    def labels_emitted(self) -> frozenset[str]:
+        p: ClassifyParams = self.params
+        return frozenset({r.label for r in p.rules} | ({p.default} if p.default else set()))
+
     def slots_read(self) -> tuple[str, ...]:
         return ("contours", "polygons") if self._needs_polygons else ("contours",)
 

@@ -99,6 +99,9 @@ class DnnDetect(Stage):
         self._decode = DECODERS[self.profile.decoder]
         self._check_outputs()
 
+    def labels_emitted(self) -> frozenset[str]:
+        return frozenset(self.params.classes or self.profile.classes)
+
     def _check_outputs(self) -> None:
         """One forward pass on a blank image, so that a model whose outputs the decoder does
         not understand is refused before any frame is read."""
@@ -157,6 +160,9 @@ class HogDetect(Stage):
         super().__init__(params, setup)
         self._hog = cv2.HOGDescriptor()
         self._hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
+
+    def labels_emitted(self) -> frozenset[str]:
+        return frozenset({"person"})
 
     def process(self, ctx: FrameContext) -> None:
         p: HogDetectParams = self.params

@@ -24,6 +24,9 @@ class Emit(Stage):
     reads = ("contours",)
     writes = ("detections",)
 
+    def labels_emitted(self) -> frozenset[str]:
+        return frozenset({self.params.label})
+
     def process(self, ctx: FrameContext) -> None:
         label = self.params.label
         ctx.detections.extend(

@@ -1,0 +1,131 @@
+"""`time_to_contact`: seconds until a tracked object reaches the camera, from its growth.
+
+Inputs: detections with track ids. Outputs: detections with `ttc_s` (and `distance_m`).
+An object of size S at distance Z covers s = f S / Z pixels, so 1/s = Z / (f S) falls
+linearly in time while the object approaches at a constant speed, and reaches zero at
+contact. Over the last `window_s` seconds of a track, 1/s (s = sqrt(area_px)) is fitted by
+least squares against `t`; the line's zero gives the time to contact at the current frame,
+tau = -(1/s now) / slope, without the half-window lag of a finite difference. `ttc_s` is null
+while the window holds fewer than `min_samples` frames, spans less than half of `window_s`,
+the object is not approaching, or the slope's relative standard error is above
+`max_slope_error` (jitter), or tau exceeds `max_ttc_s`. With a calibration and the object's
+true width `size_m`, `distance_m` = fx * size_m / box width.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+from pydantic import Field
+
+from aerovis.calibration import Calibration
+from aerovis.frame import Detection
+from aerovis.stages.base import FrameContext, Params, Stage, StageSetup, register
+
+#: A track unseen this many windows is forgotten.
+_FORGET_WINDOWS = 4.0
+
+
+class TimeToContactParams(Params):
+    labels: list[str] | None = Field(None, min_length=1,
+                                     description="only these labels (null: every tracked one)")
+    window_s: float = Field(0.5, gt=0, le=10, description="fit window, s")
+    min_samples: int = Field(6, ge=3, le=1000, description="frames the window needs")
+    max_slope_error: float = Field(
+        0.2, gt=0, le=1, description="largest relative standard error of the fitted slope")
+    max_ttc_s: float = Field(30.0, gt=0, description="longer times to contact are null, s")
+    size_m: float | None = Field(None, gt=0,
+                                 description="true width of the object, m (for distance_m)")
+
+
+def fit_time_to_contact(times_s: np.ndarray, sizes_px: np.ndarray,
+                        max_slope_error: float) -> float | None:
+    """Time to contact at the last sample from 1/size fitted linearly in time, or None when
+    the object is not approaching or the fit is too uncertain."""
+    t = times_s - times_s[-1]
+    u = 1.0 / sizes_px
+    t_mean = t.mean()
+    sxx = float(((t - t_mean) ** 2).sum())
+    if sxx <= 0:
+        return None
+    slope = float(((t - t_mean) * (u - u.mean())).sum()) / sxx
+    if slope >= 0:
+        return None
+    intercept = float(u.mean()) - slope * t_mean  # 1/s fitted at the last sample (t = 0)
+    residuals = u - (intercept + slope * t)
+    dof = len(t) - 2
+    slope_se = math.sqrt(float((residuals**2).sum()) / dof / sxx) if dof > 0 else math.inf
+    if slope_se > max_slope_error * -slope or intercept <= 0:
+        return None
+    return intercept / -slope
+
+
+@register
+class TimeToContact(Stage):
+    name = "time_to_contact"
+    summary = "Time to contact of tracked objects from their growth (and distance from size)."
+    Params = TimeToContactParams
+    reads = ("tracks",)
+    writes = ("detections", "ttc")
+    stateful = True
+
+    def __init__(self, params: TimeToContactParams, setup: StageSetup) -> None:
+        super().__init__(params, setup)
+        self._calibration: Calibration | None = None
+        self.reset()
+
+    def labels_used(self) -> frozenset[str]:
+        return frozenset(self.params.labels or ())
+
+    def reset(self) -> None:
+        self._history: dict[int, deque[tuple[float, float]]] = {}
+        self._last_seen: dict[int, float] = {}
+
+    def process(self, ctx: FrameContext) -> None:
+        p: TimeToContactParams = self.params
+        t = ctx.frame.t
+        for detection in ctx.detections:
+            if p.labels is not None and detection.label not in p.labels:
+                continue
+            detection.extra["ttc_s"] = None if t is None else self._update(detection, t)
+            if p.size_m is not None:
+                detection.extra["distance_m"] = self._distance(ctx, detection)
+        if t is not None:
+            self._forget(t)
+
+    def _update(self, detection: Detection, t: float) -> float | None:
+        p: TimeToContactParams = self.params
+        track_id = detection.extra.get("track_id")
+        if track_id is None or detection.area_px <= 0:
+            return None
+        window = self._history.setdefault(track_id, deque())
+        window.append((t, math.sqrt(detection.area_px)))
+        self._last_seen[track_id] = t
+        while window and window[0][0] < t - p.window_s:
+            window.popleft()
+        if len(window) < p.min_samples or t - window[0][0] < p.window_s / 2:
+            return None
+        samples = np.array(window)
+        ttc = fit_time_to_contact(samples[:, 0], samples[:, 1], p.max_slope_error)
+        return None if ttc is None or ttc > p.max_ttc_s else round(ttc, 3)
+
+    def _forget(self, t: float) -> None:
+        horizon = t - _FORGET_WINDOWS * self.params.window_s
+        for track_id in [k for k, seen in self._last_seen.items() if seen < horizon]:
+            del self._last_seen[track_id]
+            self._history.pop(track_id, None)
+
+    def _distance(self, ctx: FrameContext, detection: Detection) -> float | None:
+        calibration = self.setup.calibration
+        width_px = detection.bbox[2]
+        if calibration is None:
+            ctx.warnings.append("time_to_contact: no --calibration, so distance_m is null")
+            return None
+        height, width = ctx.image.shape[:2]
+        if self._calibration is None or self._calibration.image_size != (width, height):
+            self._calibration = calibration.for_size(width, height)
+        if width_px <= 0:
+            return None
+        return round(self._calibration.fx_px * self.params.size_m / width_px, 3)

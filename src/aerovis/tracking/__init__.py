@@ -1,0 +1,1 @@
+"""Multi-object tracking: a constant-velocity Kalman filter per object and optimal assignment."""
