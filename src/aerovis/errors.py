@@ -56,6 +56,12 @@ class InputError(AerovisError):
     exit_code = ExitCode.INPUT
 
 
+class OutputError(AerovisError):
+    """An output could not be opened or written, e.g. a missing serial device (exit 3)."""
+
+    exit_code = ExitCode.INPUT
+
+
 class CalibrationError(AerovisError):
     """A calibration file is missing, malformed or does not fit the frames (exit 2)."""
 

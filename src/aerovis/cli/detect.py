@@ -21,11 +21,13 @@ from aerovis.cli.console import (
 )
 from aerovis.distance import DistanceOf, constant_distance, load_distance_log
 from aerovis.errors import ExitCode, UsageError
-from aerovis.pipeline.loader import load_pipeline_file
+from aerovis.pipeline.loader import PipelineSpec, load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import DEFAULT_PIPELINE, resolve_pipeline
-from aerovis.run import RunStats, run_detect
+from aerovis.run import RunStats, Sink, run_detect
+from aerovis.sinks.events_only import EventsOnly
 from aerovis.sinks.jsonl import JsonlSink
+from aerovis.sinks.mavlink import MavlinkSink, is_mavlink
 from aerovis.sinks.udp import UdpSink
 from aerovis.sources.base import FrameSelection
 from aerovis.sources.resolve import StreamOptions, resolve_inputs
@@ -102,6 +104,18 @@ def detect(
     reconnect: int = typer.Option(
         0, "--reconnect", min=0, help="Live input: times to listen again after a loss (backoff)."
     ),
+    events_only: bool = typer.Option(
+        False, "--events-only",
+        help="Write only event records (from an `events` stage), not one record per frame.",
+    ),
+    mavlink_target: str | None = typer.Option(
+        None, "--mavlink-target", metavar="LABEL",
+        help="With --out mavlink:...: send LANDING_TARGET and NAMED_VALUE_FLOAT for this label.",
+    ),
+    hfov_deg: float | None = typer.Option(
+        None, "--hfov-deg", min=1.0, max=179.0,
+        help="Camera's horizontal field of view, degrees: angles without a calibration.",
+    ),
     profile: bool = typer.Option(False, "--profile", help="Print time per stage on stderr."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress, warnings or summary."),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Also print the pipeline used."),
@@ -113,9 +127,16 @@ def detect(
     others, and of the frames before the break, are complete), 130 when interrupted.
     """
     messages = Messages(quiet=quiet)
+    if mavlink_target is not None and not any(is_mavlink(o) for o in out):
+        raise UsageError("--mavlink-target needs a MAVLink output",
+                         "add --out mavlink:udpout:HOST:PORT (or mavlink:tcp:..., a serial port)")
     distance_of = _distance_source(distance, distance_log, distance_tolerance)
     camera = load_calibration(calibration) if calibration else None
-    spec = load_pipeline_file(resolve_pipeline(pipeline), calibration=camera)
+    spec = load_pipeline_file(resolve_pipeline(pipeline), calibration=camera, hfov_deg=hfov_deg)
+    for warning in spec.warnings:
+        messages.warn(warning)
+    if mavlink_target is not None:
+        _check_angles(spec, camera is not None or hfov_deg is not None)
     if verbose:
         messages.info(f"pipeline {spec.name} ({spec.path}): "
                       + " -> ".join(s.name for s in spec.stages))
@@ -125,7 +146,7 @@ def detect(
     stream = StreamOptions(stream_format=stream_format, policy=live or "latest",  # type: ignore[arg-type]
                            timeout_s=timeout, reconnect=reconnect)
     sources = resolve_inputs(inputs, selection, messages.warn, stream, status=messages.info)
-    sinks = _open_sinks(out, messages)
+    sinks = _open_sinks(out, messages, events_only, mavlink_target)
     runner = PipelineRunner(spec, profile=profile, distance_of=distance_of)
     stop = _StopFlag()
     bar = FrameProgress(messages.console) if messages.wants_progress() else None
@@ -148,11 +169,29 @@ def detect(
     raise typer.Exit(_exit_code(stats))
 
 
-def _open_sinks(outs: list[str], messages: Messages) -> list[JsonlSink | UdpSink]:
-    """File sinks replace stdout; udp:// sinks send datagrams beside whichever is used."""
+def _open_sinks(outs: list[str], messages: Messages, events_only: bool = False,
+                mavlink_target: str | None = None) -> list[Sink]:
+    """File sinks replace stdout; udp:// and mavlink: sinks send beside whichever is used.
+    MAVLink opens first, so that a bad address leaves any output file untouched."""
+    links: list[Sink] = [MavlinkSink(o, mavlink_target, messages.warn)
+                         for o in outs if is_mavlink(o)]
     datagrams = [UdpSink(o, messages.warn) for o in outs if o.startswith("udp://")]
-    files = [JsonlSink.to_file(Path(o)) for o in outs if not o.startswith("udp://")]
-    return [*(files or [JsonlSink(sys.stdout)]), *datagrams]
+    files = [JsonlSink.to_file(Path(o)) for o in outs
+             if not o.startswith("udp://") and not is_mavlink(o)]
+    lines: list[Sink] = [*(files or [JsonlSink(sys.stdout)]), *datagrams]
+    if events_only:
+        lines = [EventsOnly(sink) for sink in lines]
+    return [*lines, *links]
+
+
+def _check_angles(spec: PipelineSpec, camera_known: bool) -> None:
+    """LANDING_TARGET carries angles: the pipeline must compute them."""
+    if not any(stage.name == "steering" for stage in spec.stages):
+        raise UsageError(f"--mavlink-target: pipeline {spec.name} computes no angles",
+                         "add a `steering` stage after the detector (see `aerovis stages`)")
+    if not camera_known:
+        raise UsageError("--mavlink-target needs the camera's angles",
+                         "give --calibration FILE or --hfov-deg DEGREES")
 
 
 def _distance_source(
@@ -171,7 +210,9 @@ def _summarise(stats: RunStats, messages: Messages) -> None:
     rate = stats.frames / stats.seconds if stats.seconds > 0 else 0.0
     messages.info(
         f"{stats.frames} frames, {stats.frames_with_detections} with detections "
-        f"({stats.detections} in all), {stats.seconds:.2f} s, {rate:.1f} frames/s"
+        f"({stats.detections} in all), "
+        + (f"{stats.events} event(s), " if stats.events else "")
+        + f"{stats.seconds:.2f} s, {rate:.1f} frames/s"
         + (" (interrupted)" if stats.interrupted else "")
     )
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 import types
 import typing
 from pathlib import Path
@@ -35,6 +36,8 @@ def validate(
     """Check a pipeline file without opening any source; exit 2 with the reason if invalid."""
     camera = load_calibration(calibration) if calibration else None
     spec = load_pipeline_file(resolve_pipeline(pipeline), calibration=camera)
+    for warning in spec.warnings:
+        print(f"aerovis: warning: {warning}", file=sys.stderr)
     chain = " -> ".join(stage.name for stage in spec.stages)
     count = len(spec.stages)
     print(f"ok: {spec.path}: pipeline {spec.name!r}, {count} stage{'s' if count != 1 else ''}: "

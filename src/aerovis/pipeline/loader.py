@@ -77,8 +77,10 @@ def summarise_pipeline_file(path: Path) -> PipelineSummary:
                            [str(n) for n in names])
 
 
-def load_pipeline_file(path: Path, calibration: Calibration | None = None) -> PipelineSpec:
-    """Read and validate a pipeline file; `calibration` is the command line's, if any."""
+def load_pipeline_file(path: Path, calibration: Calibration | None = None,
+                       hfov_deg: float | None = None) -> PipelineSpec:
+    """Read and validate a pipeline file; `calibration` (and the camera's horizontal field of
+    view `hfov_deg`) are the command line's, if any."""
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -89,12 +91,14 @@ def load_pipeline_file(path: Path, calibration: Calibration | None = None) -> Pi
     except (OSError, UnicodeDecodeError) as exc:
         raise PipelineError(f"cannot read pipeline file {path}: {exc}") from None
     return load_pipeline_text(text, filename=str(path), base_dir=path.resolve().parent,
-                              default_name=path.stem, path=path, calibration=calibration)
+                              default_name=path.stem, path=path, calibration=calibration,
+                              hfov_deg=hfov_deg)
 
 
 def load_pipeline_text(
     text: str, filename: str, base_dir: Path, default_name: str = "pipeline",
     path: Path | None = None, calibration: Calibration | None = None,
+    hfov_deg: float | None = None,
 ) -> PipelineSpec:
     """Validate pipeline YAML given as text; relative paths resolve against `base_dir`."""
     doc = parse_located(text, filename)
@@ -118,7 +122,7 @@ def load_pipeline_text(
             ("stages",), "the pipeline has no stages",
             "list at least one, e.g. `stages: [{hsv_mask: {...}}, {contours: {}}, {emit: {}}]`",
         )
-    setup = StageSetup(base_dir=base_dir, calibration=calibration)
+    setup = StageSetup(base_dir=base_dir, calibration=calibration, hfov_deg=hfov_deg)
     stages = [_build_stage(i, item, setup, report) for i, item in enumerate(raw_stages)]
     _check_data_flow(stages, report)
     return PipelineSpec(name=name, description=description, path=path, stages=stages,

@@ -67,7 +67,7 @@ class TimeToContact(Stage):
     name = "time_to_contact"
     summary = "Time to contact of tracked objects from their growth (and distance from size)."
     Params = TimeToContactParams
-    reads = ("tracks",)
+    reads = ("detections", "tracks")
     writes = ("detections", "ttc")
     stateful = True
 
