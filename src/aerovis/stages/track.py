@@ -75,7 +75,9 @@ class Track(Stage):
             for i in indices:
                 x, y, w, h = ctx.detections[i].bbox
                 boxes.append((x + w / 2, y + h / 2, float(max(w, 1)), float(max(h, 1))))
-            for i, match in zip(indices, tracker.step(frame.index, time_s, boxes), strict=True):
+            height, width = ctx.image.shape[:2]
+            matches = tracker.step(frame.index, time_s, boxes, (width, height))
+            for i, match in zip(indices, matches, strict=True):
                 extra = ctx.detections[i].extra
                 extra["track_id"] = match.track_id
                 extra["age_frames"] = match.age_frames

@@ -7,8 +7,10 @@ contact. Over the last `window_s` seconds of a track, 1/s (s = sqrt(area_px)) is
 least squares against `t`; the line's zero gives the time to contact at the current frame,
 tau = -(1/s now) / slope, without the half-window lag of a finite difference. `ttc_s` is null
 while the window holds fewer than `min_samples` frames, spans less than half of `window_s`,
-the object is not approaching, or the slope's relative standard error is above
-`max_slope_error` (jitter), or tau exceeds `max_ttc_s`. With a calibration and the object's
+the object is not approaching, the slope's relative standard error is above
+`max_slope_error` (jitter), tau exceeds `max_ttc_s`, the box touches the frame edge, or the
+width and height do not both grow (an object coming out from behind something grows along
+one axis only). With a calibration and the object's
 true width `size_m`, `distance_m` = fx * size_m / box width.
 """
 
@@ -24,6 +26,9 @@ from aerovis.calibration import Calibration
 from aerovis.frame import Detection
 from aerovis.stages.base import FrameContext, Params, Stage, StageSetup, register
 
+#: Times to contact from the width and from the height must be within this factor of the
+#: area's.
+AXIS_AGREEMENT = 2.0
 #: A track unseen this many windows is forgotten.
 _FORGET_WINDOWS = 4.0
 
@@ -31,17 +36,17 @@ _FORGET_WINDOWS = 4.0
 class TimeToContactParams(Params):
     labels: list[str] | None = Field(None, min_length=1,
                                      description="only these labels (null: every tracked one)")
-    window_s: float = Field(0.5, gt=0, le=10, description="fit window, s")
-    min_samples: int = Field(6, ge=3, le=1000, description="frames the window needs")
+    window_s: float = Field(1.0, gt=0, le=10, description="fit window, s")
+    min_samples: int = Field(8, ge=3, le=1000, description="frames the window needs")
     max_slope_error: float = Field(
-        0.2, gt=0, le=1, description="largest relative standard error of the fitted slope")
+        0.1, gt=0, le=1, description="largest relative standard error of the fitted slope")
     max_ttc_s: float = Field(30.0, gt=0, description="longer times to contact are null, s")
     size_m: float | None = Field(None, gt=0,
                                  description="true width of the object, m (for distance_m)")
 
 
 def fit_time_to_contact(times_s: np.ndarray, sizes_px: np.ndarray,
-                        max_slope_error: float) -> float | None:
+                        max_slope_error: float = math.inf) -> float | None:
     """Time to contact at the last sample from 1/size fitted linearly in time, or None when
     the object is not approaching or the fit is too uncertain."""
     t = times_s - times_s[-1]
@@ -86,30 +91,50 @@ class TimeToContact(Stage):
     def process(self, ctx: FrameContext) -> None:
         p: TimeToContactParams = self.params
         t = ctx.frame.t
+        height, width = ctx.image.shape[:2]
         for detection in ctx.detections:
             if p.labels is not None and detection.label not in p.labels:
                 continue
-            detection.extra["ttc_s"] = None if t is None else self._update(detection, t)
+            detection.extra["ttc_s"] = (None if t is None
+                                        else self._update(detection, t, (width, height)))
             if p.size_m is not None:
                 detection.extra["distance_m"] = self._distance(ctx, detection)
         if t is not None:
             self._forget(t)
 
-    def _update(self, detection: Detection, t: float) -> float | None:
+    def _update(self, detection: Detection, t: float,
+                frame_size: tuple[int, int]) -> float | None:
         p: TimeToContactParams = self.params
         track_id = detection.extra.get("track_id")
         if track_id is None or detection.area_px <= 0:
             return None
         window = self._history.setdefault(track_id, deque())
-        window.append((t, math.sqrt(detection.area_px)))
         self._last_seen[track_id] = t
+        if self._clipped(detection, frame_size):
+            window.clear()  # a box cut by the frame edge grows as it enters: not an approach
+            return None
+        _, _, w, h = detection.bbox
+        window.append((t, math.sqrt(detection.area_px), float(w), float(h)))
         while window and window[0][0] < t - p.window_s:
             window.popleft()
         if len(window) < p.min_samples or t - window[0][0] < p.window_s / 2:
             return None
         samples = np.array(window)
         ttc = fit_time_to_contact(samples[:, 0], samples[:, 1], p.max_slope_error)
-        return None if ttc is None or ttc > p.max_ttc_s else round(ttc, 3)
+        if ttc is None or ttc > p.max_ttc_s:
+            return None
+        # Width and height must both grow like the area does: an object coming out from
+        # behind something grows along one axis only.
+        for column in (2, 3):
+            along = fit_time_to_contact(samples[:, 0], samples[:, column])
+            if along is None or not ttc / AXIS_AGREEMENT <= along <= ttc * AXIS_AGREEMENT:
+                return None
+        return round(ttc, 3)
+
+    @staticmethod
+    def _clipped(detection: Detection, frame_size: tuple[int, int]) -> bool:
+        x, y, w, h = detection.bbox
+        return x <= 0 or y <= 0 or x + w >= frame_size[0] or y + h >= frame_size[1]
 
     def _forget(self, t: float) -> None:
         horizon = t - _FORGET_WINDOWS * self.params.window_s

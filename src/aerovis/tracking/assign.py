@@ -13,6 +13,8 @@ from scipy.optimize import linear_sum_assignment
 #: (cx, cy, w, h) in pixels.
 Box = tuple[float, float, float, float]
 _FORBIDDEN = 1e6
+#: A partial view may stick out of the predicted box by this share of its size (+ 3 px).
+NEST_PAD = 0.1
 
 
 def iou(a: Box, b: Box) -> float:
@@ -27,20 +29,38 @@ def iou(a: Box, b: Box) -> float:
     return inter / (a[2] * a[3] + b[2] * b[3] - inter)
 
 
+def containment(inner: Box, outer: Box) -> float:
+    """Share of `inner`'s area that lies inside `outer`."""
+    iw = min(inner[0] + inner[2] / 2, outer[0] + outer[2] / 2) - \
+        max(inner[0] - inner[2] / 2, outer[0] - outer[2] / 2)
+    ih = min(inner[1] + inner[3] / 2, outer[1] + outer[3] / 2) - \
+        max(inner[1] - inner[3] / 2, outer[1] - outer[3] / 2)
+    return max(iw, 0.0) * max(ih, 0.0) / max(inner[2] * inner[3], 1e-9)
+
+
 def pair_cost(predicted: Box, detected: Box, min_iou: float, max_distance_diag: float) -> float:
-    """Cost of calling `detected` the same object as `predicted`: 1 - IoU for overlapping
-    boxes; 1 + the centre distance in gate units for boxes close enough without overlap;
-    forbidden otherwise, and also when the sizes differ by more than a factor of two."""
+    """Cost of calling `detected` the same object as `predicted`, lower is likelier:
+
+    - similar sizes that overlap: 1 - IoU (below 1);
+    - a detection mostly inside the prediction or containing it (the object partly hidden
+      behind something, or merged with a neighbour): 1 to 1.5;
+    - similar sizes, no overlap, centres within the gate: 1.5 to 2.5;
+    - anything else is forbidden.
+    """
     area_ratio = (detected[2] * detected[3]) / max(predicted[2] * predicted[3], 1e-9)
-    if not 0.25 <= area_ratio <= 4.0:
-        return _FORBIDDEN
+    similar = 0.25 <= area_ratio <= 4.0
     overlap = iou(predicted, detected)
     distance = math.hypot(predicted[0] - detected[0], predicted[1] - detected[1])
-    gate = max_distance_diag * math.hypot(predicted[2], predicted[3])
-    if overlap >= min_iou and overlap > 0:
-        return 1.0 - overlap + 0.1 * min(distance / max(gate, 1e-9), 1.0)
-    if distance <= gate:
-        return 1.0 + distance / max(gate, 1e-9)
+    gate = max(max_distance_diag * math.hypot(predicted[2], predicted[3]), 1e-9)
+    if similar and overlap > 0 and overlap >= min_iou:
+        return 1.0 - overlap + 0.1 * min(distance / gate, 1.0)
+    pad_w, pad_h = NEST_PAD * predicted[2] + 3.0, NEST_PAD * predicted[3] + 3.0
+    padded = (predicted[0], predicted[1], predicted[2] + 2 * pad_w, predicted[3] + 2 * pad_h)
+    nested = max(containment(detected, padded), containment(predicted, detected))
+    if nested >= 0.6:
+        return 1.0 + 0.5 * (1.0 - nested) / 0.4
+    if similar and distance <= gate:
+        return 1.5 + distance / gate
     return _FORBIDDEN
 
 

@@ -15,6 +15,14 @@ from dataclasses import dataclass
 from aerovis.tracking.assign import Box, assign
 from aerovis.tracking.kalman import BoxKalman
 
+#: A detected edge this close to the frame border is the border, not the object's edge.
+BORDER_PX = 1.0
+#: How much, as a share of the length, the two edges may disagree with the prediction before
+#: the box is taken to be partly hidden or merged.
+EDGE_TOLERANCE = 0.1
+#: ... and only when one edge agrees: its offset at most this share of the other's (both
+#: edges moving apart or together is the object growing or shrinking).
+ONE_SIDED = 0.35
 #: Frame rate assumed to turn frame indices into time when frames carry no `t`.
 NOMINAL_FPS = 30.0
 
@@ -36,6 +44,8 @@ class Track:
     first_index: int
     last_index: int
     last_time_s: float
+    #: Width and height when last seen whole (not clipped, hidden or merged).
+    lengths: list[float]
     hits: int = 1
     track_id: int | None = None
 
@@ -53,6 +63,45 @@ class Match:
     velocity_px_s: tuple[float, float]
 
 
+def measurement(predicted: Box, detected: Box, lengths: list[float],
+                frame_size: tuple[int, int], confirmed: bool) -> tuple[Box, bool]:
+    """The box to feed the filter, axis by axis, so that a partly hidden object neither
+    shrinks nor drags its track, and whether it had to be corrected:
+
+    - an edge on the frame border is not the object's: the inner edge is, and the object is
+      at least as long as last seen whole;
+    - for a confirmed track, when one detected edge agrees with its prediction and the other
+      does not (it stopped at an occluder, or the blob merged with a neighbour), the agreeing
+      edge is trusted, with the length last seen whole;
+    - otherwise the detection is taken as it is, and `lengths` (the lengths last seen whole)
+      are updated.
+    """
+    centre, size = [detected[0], detected[1]], [detected[2], detected[3]]
+    corrected = False
+    for axis in (0, 1):
+        length_p, length_d = predicted[2 + axis], detected[2 + axis]
+        low_p, high_p = predicted[axis] - length_p / 2, predicted[axis] + length_p / 2
+        low_d, high_d = detected[axis] - length_d / 2, detected[axis] + length_d / 2
+        at_low, at_high = low_d <= BORDER_PX, high_d >= frame_size[axis] - BORDER_PX
+        if at_low != at_high:
+            length = max(lengths[axis], length_d) if confirmed else length_d
+            centre[axis] = high_d - length / 2 if at_low else low_d + length / 2
+            size[axis] = length
+            corrected = True
+            continue
+        off_low, off_high = abs(low_d - low_p), abs(high_d - high_p)
+        one_sided = min(off_low, off_high) <= ONE_SIDED * max(off_low, off_high)
+        if (at_low or not confirmed or not one_sided
+                or abs(off_low - off_high) <= EDGE_TOLERANCE * length_p + 2.0):
+            lengths[axis] = length_d
+            continue
+        half = lengths[axis] / 2
+        centre[axis] = low_d + half if off_low <= off_high else high_d - half
+        size[axis] = lengths[axis]
+        corrected = True
+    return (centre[0], centre[1], size[0], size[1]), corrected
+
+
 class Tracker:
     """Multi-object tracker of one label (ids are given by the caller's counter)."""
 
@@ -62,13 +111,15 @@ class Tracker:
         self._next_id = next_id
         self._time_s: float | None = None
 
-    def step(self, index: int, time_s: float, boxes: list[Box]) -> list[Match]:
-        """Advance to frame `index` at `time_s` and match its `boxes`; one Match per box."""
+    def step(self, index: int, time_s: float, boxes: list[Box],
+             frame_size: tuple[int, int]) -> list[Match]:
+        """Advance to frame `index` at `time_s` and match its `boxes` (in a frame of
+        `frame_size`, width and height); one Match per box."""
         dt = 0.0 if self._time_s is None else time_s - self._time_s
         self._time_s = time_s
         for track in self.tracks:
             track.kalman.predict(dt)
-        by_box = self._associate(boxes, index, time_s)
+        by_box = self._associate(boxes, index, time_s, frame_size)
         survivors = []
         for track in self.tracks:
             if track.last_index == index or self._keeps(track, index, time_s):
@@ -76,7 +127,7 @@ class Tracker:
         self.tracks = survivors
         for bi, box in enumerate(boxes):
             if bi not in by_box:
-                track = Track(BoxKalman(box), index, index, time_s)
+                track = Track(BoxKalman(box), index, index, time_s, [box[2], box[3]])
                 self.tracks.append(track)
                 by_box[bi] = track
         s = self.settings
@@ -90,7 +141,8 @@ class Tracker:
                                  track.kalman.velocity()))
         return matches
 
-    def _associate(self, boxes: list[Box], index: int, time_s: float) -> dict[int, Track]:
+    def _associate(self, boxes: list[Box], index: int, time_s: float,
+                   frame_size: tuple[int, int]) -> dict[int, Track]:
         """Match confirmed tracks first, then tentative ones to the boxes left over, so a
         spurious new track cannot take an established object's detection."""
         s = self.settings
@@ -102,7 +154,11 @@ class Tracker:
                            s.min_iou, s.max_distance_diag)
             for ti, fi in pairs:
                 track, bi = tracks[ti], free[fi]
-                track.kalman.update(boxes[bi])
+                box, corrected = measurement(track.kalman.box(), boxes[bi], track.lengths,
+                                             frame_size, track.confirmed)
+                track.kalman.update(box)
+                if corrected:  # the size seen was not the object's: it did not change
+                    track.kalman.hold_size()
                 track.hits += 1
                 track.last_index, track.last_time_s = index, time_s
                 by_box[bi] = track
