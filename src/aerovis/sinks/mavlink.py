@@ -66,12 +66,15 @@ def check_connection_string(text: str) -> str:
 
 
 def _import_mavutil() -> Any:
-    os.environ.setdefault("MAVLINK20", "1")  # LANDING_TARGET's extension fields need v2
+    """pymavlink's mavutil, speaking MAVLink 2 (LANDING_TARGET's extension fields need it)."""
+    os.environ["MAVLINK20"] = "1"
     try:
         from pymavlink import mavutil
     except ImportError:
         raise UsageError("MAVLink output needs pymavlink, which is not installed",
                          INSTALL_HINT) from None
+    if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":  # imported before the variable was set
+        mavutil.set_dialect(mavutil.current_dialect)
     return mavutil
 
 

@@ -13,8 +13,12 @@ from scipy.optimize import linear_sum_assignment
 #: (cx, cy, w, h) in pixels.
 Box = tuple[float, float, float, float]
 _FORBIDDEN = 1e6
+#: Detected over predicted area for boxes of "similar size".
+SIMILAR_AREA = (0.4, 2.5)
 #: A partial view may stick out of the predicted box by this share of its size (+ 3 px).
 NEST_PAD = 0.1
+#: How far (share of the length, + 4 px) a partial view's edge may be from the predicted one.
+EDGE_PAD = 0.15
 
 
 def iou(a: Box, b: Box) -> float:
@@ -38,6 +42,23 @@ def containment(inner: Box, outer: Box) -> float:
     return max(iw, 0.0) * max(ih, 0.0) / max(inner[2] * inner[3], 1e-9)
 
 
+def shares_edges(predicted: Box, detected: Box) -> bool:
+    """Whether, along each axis, the boxes have about the same length or one edge in common:
+    a partial view (an object half behind a pillar, cut by the frame, merged with another)
+    keeps at least one of the object's edges; a different, smaller object inside the
+    predicted box need not."""
+    for axis in (0, 1):
+        length_p, length_d = predicted[2 + axis], detected[2 + axis]
+        if 0.6 <= length_d / max(length_p, 1e-9) <= 1 / 0.6:
+            continue
+        tolerance = EDGE_PAD * length_p + 4.0
+        low = abs((detected[axis] - length_d / 2) - (predicted[axis] - length_p / 2))
+        high = abs((detected[axis] + length_d / 2) - (predicted[axis] + length_p / 2))
+        if min(low, high) > tolerance:
+            return False
+    return True
+
+
 def pair_cost(predicted: Box, detected: Box, min_iou: float, max_distance_diag: float) -> float:
     """Cost of calling `detected` the same object as `predicted`, lower is likelier:
 
@@ -48,7 +69,7 @@ def pair_cost(predicted: Box, detected: Box, min_iou: float, max_distance_diag: 
     - anything else is forbidden.
     """
     area_ratio = (detected[2] * detected[3]) / max(predicted[2] * predicted[3], 1e-9)
-    similar = 0.25 <= area_ratio <= 4.0
+    similar = SIMILAR_AREA[0] <= area_ratio <= SIMILAR_AREA[1]
     overlap = iou(predicted, detected)
     distance = math.hypot(predicted[0] - detected[0], predicted[1] - detected[1])
     gate = max(max_distance_diag * math.hypot(predicted[2], predicted[3]), 1e-9)
@@ -57,7 +78,7 @@ def pair_cost(predicted: Box, detected: Box, min_iou: float, max_distance_diag: 
     pad_w, pad_h = NEST_PAD * predicted[2] + 3.0, NEST_PAD * predicted[3] + 3.0
     padded = (predicted[0], predicted[1], predicted[2] + 2 * pad_w, predicted[3] + 2 * pad_h)
     nested = max(containment(detected, padded), containment(predicted, detected))
-    if nested >= 0.6:
+    if nested >= 0.6 and shares_edges(predicted, detected):
         return 1.0 + 0.5 * (1.0 - nested) / 0.4
     if similar and distance <= gate:
         return 1.5 + distance / gate

@@ -12,10 +12,10 @@ import numpy as np
 #: Acceleration noise of the centre, and of the width and height, in box sizes per second
 #: squared: sizes change more smoothly than positions (and are what occlusion corrupts).
 ACCEL_SIZES_S2 = 4.0
-SIZE_ACCEL_SIZES_S2 = 1.0
+SIZE_ACCEL_SIZES_S2 = 3.0
 #: Measurement noise of the centre and of the size, in box sizes.
 MEASURE_SIZES = 0.04
-MEASURE_SIZE_SIZES = 0.06
+MEASURE_SIZE_SIZES = 0.04
 _H = np.hstack([np.eye(4), np.zeros((4, 4))])
 
 

@@ -17,9 +17,9 @@ from aerovis.tracking.kalman import BoxKalman
 
 #: A detected edge this close to the frame border is the border, not the object's edge.
 BORDER_PX = 1.0
-#: How much, as a share of the length, the two edges may disagree with the prediction before
-#: the box is taken to be partly hidden or merged.
-EDGE_TOLERANCE = 0.1
+#: How much (share of the length, + 2.5 px: blob edges jitter by a pixel) one edge may move
+#: against the other before the box is taken to be partly hidden or merged.
+EDGE_TOLERANCE = 0.03
 #: ... and only when one edge agrees: its offset at most this share of the other's (both
 #: edges moving apart or together is the object growing or shrinking).
 ONE_SIDED = 0.35
@@ -92,7 +92,7 @@ def measurement(predicted: Box, detected: Box, lengths: list[float],
         off_low, off_high = abs(low_d - low_p), abs(high_d - high_p)
         one_sided = min(off_low, off_high) <= ONE_SIDED * max(off_low, off_high)
         if (at_low or not confirmed or not one_sided
-                or abs(off_low - off_high) <= EDGE_TOLERANCE * length_p + 2.0):
+                or abs(off_low - off_high) <= EDGE_TOLERANCE * length_p + 2.5):
             lengths[axis] = length_d
             continue
         half = lengths[axis] / 2

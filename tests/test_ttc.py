@@ -1,0 +1,139 @@
+"""`time_to_contact` and `steering`: against exact geometry and rendered approaches at known
+speeds."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from mot_eval import iou_distances
+from tracks_samples import SHIPPED, render_held_out, truth_of
+
+from aerovis.calibration import Calibration
+from aerovis.frame import Detection, Frame
+from aerovis.stages.base import FrameContext, StageSetup
+from aerovis.stages.steering import Steering, SteeringParams
+from aerovis.stages.ttc import fit_time_to_contact
+
+FOCAL_PX = 700.0  # samples/render.py's camera
+
+
+def test_the_fit_is_exact_for_a_constant_speed_approach() -> None:
+    times = np.arange(15) / 30
+    distance = 4.0 - 1.5 * times  # 1.5 m/s from 4 m
+    sizes = FOCAL_PX * 0.3 / distance
+    assert fit_time_to_contact(times, sizes) == pytest.approx(distance[-1] / 1.5, rel=1e-9)
+
+
+def test_the_fit_says_nothing_for_a_receding_or_jittering_object() -> None:
+    times = np.arange(15) / 30
+    assert fit_time_to_contact(times, 50.0 - times) is None  # shrinking
+    rng = np.random.default_rng(3)
+    jitter = 50.0 + rng.normal(0, 2.0, 15)
+    assert fit_time_to_contact(times, jitter, max_slope_error=0.1) is None
+
+
+def _calibration_file(folder: Path) -> Path:
+    path = folder / "render-1280x720.yaml"
+    path.write_text(Calibration((1280, 720), FOCAL_PX, FOCAL_PX).to_yaml())
+    return path
+
+
+def _matched(records: list[dict[str, Any]], truth: list[dict[str, Any]]):
+    """(truth object, detection) pairs of fully visible objects, by box overlap."""
+    frames = [r for r in records if "event" not in r]
+    for record, row in zip(frames, truth, strict=True):
+        found = record["detections"]
+        if not found:
+            continue
+        distances = iou_distances([o["bbox"] for o in row["objects"]], [d["bbox"] for d in found])
+        for i, obj in enumerate(row["objects"]):
+            if obj["visible"] >= 0.99 and not np.isnan(distances[i]).all():
+                yield obj, found[int(np.nanargmin(distances[i]))]
+
+
+@pytest.fixture(scope="module")
+def approach_clips(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    held = render_held_out(tmp_path_factory.mktemp("approach"))
+    return [SHIPPED["approach"], *held["approach"]]
+
+
+def test_ttc_is_within_15_percent_when_contact_is_5_s_or_less_away(cli, approach_clips) -> None:
+    for clip in approach_clips:
+        result = cli("detect", clip, "-p", "red-obstacle-track", "-q")
+        assert result.code == 0, result.stderr
+        records = [json.loads(line) for line in result.stdout.splitlines()]
+        errors, unknown = [], 0
+        for obj, found in _matched(records, truth_of(clip)):
+            if obj["ttc_s"] is None or obj["ttc_s"] > 5.0 or found.get("track_id") is None:
+                continue
+            if found["ttc_s"] is None:
+                unknown += 1
+                continue
+            errors.append(abs(found["ttc_s"] / obj["ttc_s"] - 1))
+        print(clip.name, f"{len(errors)} estimates, {unknown} null, max error "
+              f"{max(errors):.3f}, median {float(np.median(errors)):.3f}")
+        assert len(errors) >= 50 and unknown <= 0.2 * (len(errors) + unknown)
+        assert max(errors) <= 0.15
+
+
+def test_distance_from_the_true_width_and_a_calibration(cli, tmp_path: Path) -> None:
+    clip = SHIPPED["approach"]
+    truth = truth_of(clip)
+    width_m = next(o["width_m"] for row in truth for o in row["objects"] if o["id"] == 1)
+    pipeline = tmp_path / "distance.yaml"
+    pipeline.write_text((Path(__file__).parents[1] / "pipelines" / "red-obstacle-track.yaml")
+                        .read_text().replace("time_to_contact: {window_s: 1.0}",
+                                             f"time_to_contact: {{window_s: 1.0, "
+                                             f"size_m: {width_m}}}"))
+    result = cli("detect", clip, "-p", pipeline, "-c", _calibration_file(tmp_path), "-q")
+    assert result.code == 0, result.stderr
+    records = [json.loads(line) for line in result.stdout.splitlines()]
+    errors = [abs(found["distance_m"] / obj["distance_m"] - 1)
+              for obj, found in _matched(records, truth) if obj["id"] == 1]
+    assert len(errors) > 50 and float(np.median(errors)) < 0.05 and max(errors) < 0.15
+
+
+def test_distance_without_a_calibration_is_null_with_a_warning(cli, tmp_path: Path) -> None:
+    pipeline = tmp_path / "distance.yaml"
+    pipeline.write_text((Path(__file__).parents[1] / "pipelines" / "red-obstacle-track.yaml")
+                        .read_text().replace("time_to_contact: {window_s: 1.0}",
+                                             "time_to_contact: {size_m: 0.3}"))
+    result = cli("detect", SHIPPED["approach"], "-p", pipeline, "--max-frames", "30")
+    assert result.code == 0
+    assert all(d["distance_m"] is None for r in result.records for d in r["detections"])
+    assert "no --calibration, so distance_m is null" in result.stderr
+
+
+def _steer(setup: StageSetup, center: tuple[float, float]) -> dict[str, Any]:
+    image = np.zeros((720, 1280, 3), np.uint8)
+    ctx = FrameContext(frame=Frame("s", 0, 0.0, image), image=image)
+    ctx.detections = [Detection("obstacle", (int(center[0]) - 20, int(center[1]) - 10, 40, 20),
+                                center, 800.0)]
+    Steering(SteeringParams(), setup).process(ctx)
+    return ctx.detections[0].extra
+
+
+def test_offsets_are_minus_one_to_one_from_the_image_centre() -> None:
+    setup = StageSetup(base_dir=Path.cwd())
+    assert _steer(setup, (639.5, 359.5))["offset"] == [0.0, 0.0]
+    extra = _steer(setup, (1279.5, 0.0))
+    assert extra["offset"] == pytest.approx([1.0, -359.5 / 360])
+    assert extra["angle_deg"] is None
+
+
+def test_angles_from_a_calibration_and_from_a_field_of_view() -> None:
+    calibration = Calibration((1280, 720), FOCAL_PX, FOCAL_PX, cx_px=600.0, cy_px=350.0)
+    extra = _steer(StageSetup(base_dir=Path.cwd(), calibration=calibration), (900.0, 200.0))
+    assert extra["angle_deg"] == pytest.approx([math.degrees(math.atan(300 / FOCAL_PX)),
+                                                math.degrees(math.atan(-150 / FOCAL_PX))])
+    assert extra["size_deg"][0] == pytest.approx(math.degrees(2 * math.atan(20 / FOCAL_PX)))
+    extra = _steer(StageSetup(base_dir=Path.cwd(), hfov_deg=90.0), (1279.5, 359.5))
+    assert extra["angle_deg"][0] == pytest.approx(45.0, abs=0.1)
+    calibration = Calibration((640, 360), FOCAL_PX / 2, FOCAL_PX / 2)  # scaled to the frames
+    extra = _steer(StageSetup(base_dir=Path.cwd(), calibration=calibration), (939.5, 359.5))
+    assert extra["angle_deg"][0] == pytest.approx(math.degrees(math.atan(300 / FOCAL_PX)))

@@ -1,0 +1,34 @@
+"""The multi-obstacle clips the tracking tests score: the shipped samples and held-out seeds
+rendered once per test session (never the seeds the parameters were chosen on)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from conftest import SAMPLES, load_sample_script, read_jsonl
+
+#: Shipped samples (rendered by `python samples/render_tracks.py`).
+SHIPPED = {
+    "crossing": SAMPLES / "tracks-crossing.mp4",
+    "approach": SAMPLES / "tracks-approach.mp4",
+}
+#: Held-out seeds rendered by the tests.
+HELD_OUT = {"crossing": (31,), "approach": (41, 42)}
+
+
+def truth_of(clip: Path) -> list[dict[str, Any]]:
+    return read_jsonl(clip.with_suffix(".truth.jsonl"))
+
+
+def render_held_out(folder: Path) -> dict[str, list[Path]]:
+    """Render the held-out clips into `folder`; their paths by kind."""
+    module = load_sample_script("render_tracks")
+    clips: dict[str, list[Path]] = {}
+    for kind, seeds in HELD_OUT.items():
+        for seed in seeds:
+            clip = folder / f"tracks-{kind}-{seed}.mp4"
+            rows = module.render_clip(clip, module.make_plan(kind, seed))
+            module.render.write_jsonl(clip.with_suffix(".truth.jsonl"), rows)
+            clips.setdefault(kind, []).append(clip)
+    return clips
