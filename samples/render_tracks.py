@@ -12,7 +12,8 @@ kinds of scene, each from a seed:
   ``z / speed``.
 
 The truth of a frame lists every object with some of its pixels visible: its id, the box and
-centre of its visible pixels, the share visible, distance, speed and time to contact. Objects are drawn far to near; the pillar is nearest.
+centre of its visible pixels, the share visible, distance, speed and time to contact.
+Objects are drawn far to near; the pillar is nearest.
 
 Usage: ``python samples/render_tracks.py [--out DIR] [--kind crossing|approach]
 [--seed S] [--frames N]``; without --kind it renders the two shipped samples,
@@ -34,7 +35,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import render  # noqa: E402  (samples/ is a folder of scripts, not a package)
+import render
 
 WIDTH, HEIGHT, FPS = render.WIDTH, render.HEIGHT, render.FPS
 FOCAL_PX = render.FOCAL_PX

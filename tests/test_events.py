@@ -12,13 +12,14 @@ import cv2
 import jsonschema
 import numpy as np
 import pytest
-from conftest import CLIP, REPO, read_jsonl
 
 from aerovis.debounce import Debounce, Dwell
 from aerovis.frame import Detection, Frame
 from aerovis.schemas import EVENT_RECORD_V1, load_schema, schema_for
 from aerovis.stages.base import FrameContext, StageSetup
 from aerovis.stages.events import Events, EventsParams
+
+from conftest import CLIP, REPO, read_jsonl
 
 PHOTOS = REPO.parent / "shared" / "photos"
 TRUTH = read_jsonl(CLIP.with_suffix(".truth.jsonl"))
@@ -86,7 +87,7 @@ def test_a_flag_for_an_absent_label() -> None:
     frames = [[{"label": "person"}] if p else [] for p in present]
     events = _events([{"event": "flag", "name": "clear_of_people", "label": "person",
                        "when": "absent", "for_s": 0.3, "clear_for_frames": 3}], frames)
-    assert [(i, e["value"]) for i, e in events] == [(14, True), (20, False)]
+    assert [(i, e["value"]) for i, e in events] == [(14, True), (21, False)]
 
 
 def test_red_obstacle_track_events_on_the_sample_clip(cli) -> None:
@@ -109,15 +110,20 @@ def test_red_obstacle_track_events_on_the_sample_clip(cli) -> None:
     appeared = [e for e in events if e["event"] == "appeared"]
     cleared = [e for e in events if e["event"] == "cleared"]
     approach = [e for e in events if e["event"] == "approach"]
-    assert len(appeared) == len(cleared) == len(approach) == 4
+    # the clip ends 6 frames after the last obstacle leaves: too soon for it to clear
+    assert len(appeared) == len(approach) == 4 and len(cleared) == 3
     assert len({e["track_id"] for e in appeared}) == 4
-    for (first, last), a, c, p in zip(segments, appeared, cleared, approach, strict=True):
+    for (first, last), a, c, p in zip(segments, appeared, [*cleared, None], approach,
+                                       strict=True):
         # reported after min_hits (3) and then 3 frames with an id; the small obstacle C is
         # found a few frames after it enters
         assert first + 4 <= a["frame"] <= first + 10, (first, a)
-        assert p["track_id"] == a["track_id"] == c["track_id"] and p["ttc_s"] < 2.0
+        assert p["track_id"] == a["track_id"] and p["ttc_s"] < 2.0
         assert a["frame"] < p["frame"] <= last
-        assert c["last_frame"] <= last and c["frame"] == c["last_frame"] + 15  # 0.5 s at 30 fps
+        if c is not None:
+            assert c["track_id"] == a["track_id"] and c["last_frame"] <= last
+            # the first unseen frame, then 0.5 s (15 frames at 30 fps) later
+            assert c["frame"] == c["last_frame"] + 1 + 15
 
 
 def _segments(present: list[bool]) -> list[tuple[int, int]]:
@@ -136,11 +142,11 @@ def test_events_only_prints_only_events(cli, tmp_path: Path) -> None:
     result = cli("detect", CLIP, "-p", "red-obstacle-track", "--events-only", "--out", out)
     assert result.code == 0 and result.stdout == ""
     lines = read_jsonl(out)
-    assert len(lines) == 12 and all("event" in line for line in lines)
+    assert len(lines) == 11 and all("event" in line for line in lines)
     validator = jsonschema.Draft202012Validator(load_schema(EVENT_RECORD_V1))
     for line in lines:
         validator.validate(line)
-    assert "12 event(s)" in result.stderr
+    assert "11 event(s)" in result.stderr
 
 
 def test_frame_records_do_not_validate_as_events_nor_events_as_frames() -> None:

@@ -12,9 +12,10 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import CLIP, read_jsonl
 
 from aerovis.calibration import Calibration
+
+from conftest import CLIP, read_jsonl
 
 os.environ["MAVLINK20"] = "1"  # as aerovis speaks it
 mavutil = pytest.importorskip("pymavlink.mavutil", reason="pip install 'aerovis[mavlink]'")
@@ -113,7 +114,7 @@ def test_landing_target_values_and_status_texts_reach_a_receiver(cli, receiver,
     assert values["ttc_s"] == pytest.approx(ttcs, abs=1e-3)
 
     texts = [m.text for m in messages if m.get_type() == "STATUSTEXT"]
-    assert len(texts) == len(events) == 12
+    assert len(texts) == len(events) == 11
     for text, event in zip(texts, events, strict=True):
         assert text.startswith(f"aerovis {event['event']} id {event['track_id']} obstacle")
 

@@ -2,19 +2,21 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from mot_eval import score
-from tracks_samples import SHIPPED, render_held_out, truth_of
 
 from aerovis.frame import Detection, Frame
 from aerovis.stages.base import FrameContext, StageSetup
 from aerovis.stages.track import Track, TrackParams
 from aerovis.tracking.tracker import Tracker, TrackerSettings
+
+from mot_eval import score
+from tracks_samples import SHIPPED, render_held_out, truth_of
 
 SETTINGS = TrackerSettings(min_hits=3, max_age_frames=15, max_age_s=None, min_iou=0.1,
                            max_distance_diag=1.0)
@@ -152,5 +154,5 @@ def test_the_truth_has_crossings_and_occlusions() -> None:
         overlaps += any(a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3]
                         and b[1] < a[1] + a[3] for i, a in enumerate(boxes) for b in boxes[:i])
     hidden = [k for k, frames in seen.items()
-              if any(b - a > 1 for a, b in zip(frames, frames[1:], strict=False))]
+              if any(b - a > 1 for a, b in itertools.pairwise(frames))]
     assert len(seen) >= 3 and hidden and overlaps >= 3

@@ -10,14 +10,15 @@ from typing import Any
 
 import numpy as np
 import pytest
-from mot_eval import iou_distances
-from tracks_samples import SHIPPED, render_held_out, truth_of
 
 from aerovis.calibration import Calibration
 from aerovis.frame import Detection, Frame
 from aerovis.stages.base import FrameContext, StageSetup
 from aerovis.stages.steering import Steering, SteeringParams
 from aerovis.stages.ttc import fit_time_to_contact
+
+from mot_eval import iou_distances
+from tracks_samples import SHIPPED, render_held_out, truth_of
 
 FOCAL_PX = 700.0  # samples/render.py's camera
 

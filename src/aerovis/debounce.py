@@ -17,7 +17,8 @@ class Dwell:
     def met(self, frames: int, seconds: float | None) -> bool:
         if self.frames is not None and frames < self.frames:
             return False
-        return self.seconds is None or (seconds is not None and seconds >= self.seconds)
+        # 1 us of slack: frame times are rounded fractions (123/30 - 108/30 < 0.5 in floats)
+        return self.seconds is None or (seconds is not None and seconds >= self.seconds - 1e-6)
 
 
 class Debounce:
