@@ -3,15 +3,19 @@
 Inputs: detections with track ids. Outputs: detections with `ttc_s` (and `distance_m`).
 An object of size S at distance Z covers s = f S / Z pixels, so 1/s = Z / (f S) falls
 linearly in time while the object approaches at a constant speed, and reaches zero at
-contact. Over the last `window_s` seconds of a track, 1/s (s = sqrt(area_px)) is fitted by
-least squares against `t`; the line's zero gives the time to contact at the current frame,
-tau = -(1/s now) / slope, without the half-window lag of a finite difference. `ttc_s` is null
-while the window holds fewer than `min_samples` frames, spans less than half of `window_s`,
-the object is not approaching, the slope's relative standard error is above
-`max_slope_error` (jitter), tau exceeds `max_ttc_s`, the box touches the frame edge, or the
-width and height do not both grow (an object coming out from behind something grows along
-one axis only). With a calibration and the object's
-true width `size_m`, `distance_m` = fx * size_m / box width.
+contact. Over the last `window_s` seconds of a track (twice that when contact is more than
+two windows away: slow growth needs a longer baseline), 1/s with s = sqrt(area_px) is fitted
+by least squares against `t`; the line's zero gives the time to contact at the current frame,
+tau = -(1/s now) / slope, without the half-window lag of a finite difference.
+
+`ttc_s` is null while the window holds fewer than `min_samples` frames or spans less than
+half of `window_s`; when the object is not approaching, the slope's relative standard error
+is above `max_slope_error` (jitter), or tau exceeds `max_ttc_s`; when the object is smaller
+than `min_size_px` (its growth is lost in a pixel or two of jitter); after a jump in size of
+more than a fifth between frames (a merge with a neighbour or an occlusion: the window
+starts again); when the box touches the frame edge; or when its width and height do not both
+grow (an object coming out from behind something grows along one axis only). With a
+calibration and the object's true width `size_m`, `distance_m` = fx * size_m / box width.
 """
 
 from __future__ import annotations
@@ -29,6 +33,11 @@ from aerovis.stages.base import FrameContext, Params, Stage, StageSetup, registe
 #: Times to contact from the width and from the height must be within this factor of the
 #: area's.
 AXIS_AGREEMENT = 2.0
+#: A size change between two frames larger than this share is not growth (a merge with a
+#: neighbour, an occlusion): the window starts again.
+MAX_JUMP = 0.2
+#: Beyond this many windows from contact, the fit uses this many windows of history.
+LONG_WINDOWS = 2.0
 #: A track unseen this many windows is forgotten.
 _FORGET_WINDOWS = 4.0
 
@@ -41,6 +50,8 @@ class TimeToContactParams(Params):
     max_slope_error: float = Field(
         0.1, gt=0, le=1, description="largest relative standard error of the fitted slope")
     max_ttc_s: float = Field(30.0, gt=0, description="longer times to contact are null, s")
+    min_size_px: float = Field(
+        20.0, ge=0, description="objects smaller than this (sqrt of area_px) get null, px")
     size_m: float | None = Field(None, gt=0,
                                  description="true width of the object, m (for distance_m)")
 
@@ -114,15 +125,27 @@ class TimeToContact(Stage):
             window.clear()  # a box cut by the frame edge grows as it enters: not an approach
             return None
         _, _, w, h = detection.bbox
-        window.append((t, math.sqrt(detection.area_px), float(w), float(h)))
-        while window and window[0][0] < t - p.window_s:
+        size = math.sqrt(detection.area_px)
+        if size < p.min_size_px:
+            return None  # a few pixels of blob jitter swamp its growth
+        if window and abs(size / window[-1][1] - 1) > MAX_JUMP:
+            window.clear()  # merged with a neighbour or half hidden: start a new window
+        window.append((t, size, float(w), float(h)))
+        while window and window[0][0] < t - LONG_WINDOWS * p.window_s:
             window.popleft()
-        if len(window) < p.min_samples or t - window[0][0] < p.window_s / 2:
-            return None
         samples = np.array(window)
-        ttc = fit_time_to_contact(samples[:, 0], samples[:, 1], p.max_slope_error)
+        recent = samples[samples[:, 0] >= t - p.window_s]
+        if len(recent) < p.min_samples or t - recent[0, 0] < p.window_s / 2:
+            return None
+        ttc = fit_time_to_contact(recent[:, 0], recent[:, 1], p.max_slope_error)
+        if ttc is not None and ttc > LONG_WINDOWS * p.window_s:
+            # far from contact the object grows slowly: fit the longer history, which a
+            # constant speed leaves unbiased and which halves the jitter
+            ttc = fit_time_to_contact(samples[:, 0], samples[:, 1], p.max_slope_error)
+            recent = samples
         if ttc is None or ttc > p.max_ttc_s:
             return None
+        samples = recent
         # Width and height must both grow like the area does: an object coming out from
         # behind something grows along one axis only.
         for column in (2, 3):
