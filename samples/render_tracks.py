@@ -277,6 +277,22 @@ def render_frame(plan: Plan, scene: render.Scene, frame: int,
     return img, truth
 
 
+def plan_swarm(seed: int, frames: int, count: int = 10) -> Plan:
+    """`count` obstacles in view at once, drifting slowly (for benchmarks: many tracks)."""
+    rng = np.random.default_rng([seed, 50])
+    movers = []
+    for k in range(count):
+        z = float(rng.uniform(2.0, 5.0))
+        column, row = k % 5, k // 5
+        u0 = 160 + 240 * column + float(rng.uniform(-40, 40))
+        v0 = 200 + 300 * row + float(rng.uniform(-40, 40))
+        vx, vy = (float(rng.uniform(-1.5, 1.5)) * FPS * z / FOCAL_PX for _ in range(2))
+        shape, w, h = _size(rng)
+        movers.append(Mover(k + 1, shape, w, h, (_x_m(u0, z), _y_m(v0, z), z),
+                            (vx, vy, float(rng.uniform(-0.2, 0.0))), 0, frames - 1, _red(rng)))
+    return Plan("swarm", seed, frames, tuple(movers), None)
+
+
 def make_plan(kind: str, seed: int, frames: int | None = None) -> Plan:
     n = frames or DEFAULT_FRAMES[kind]
     return plan_crossing(seed, n) if kind == "crossing" else plan_approach(seed, n)

@@ -1,0 +1,129 @@
+"""The cost of `track`, `time_to_contact`, `steering` and `events` on a busy clip.
+
+Renders (once, cached in benchmarks/out/) a 1280x720 H.264 clip with ten red obstacles in
+view at once (samples/render_tracks.py), then times, alternating rounds on the same frames:
+
+- **bare OpenCV loop**: decode, HSV mask, erode/dilate, every contour with its enclosing
+  circle and moments, inline;
+- **detection only**: the `red-obstacle-track` pipeline without its last four stages;
+- **with tracks and events**: the whole `red-obstacle-track` pipeline;
+
+both aerovis runs through `run_detect` with JSON lines to /dev/null. Prints frames/s, the
+ratio of the full pipeline to detection only (goal: >= 0.9) and both against the bare loop.
+
+    python benchmarks/tracks_events.py [--frames 300] [--rounds 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from aerovis.pipeline.loader import PipelineSpec, load_pipeline_file
+from aerovis.pipeline.runtime import PipelineRunner
+from aerovis.pipeline.shipped import resolve_pipeline
+from aerovis.run import run_detect
+from aerovis.sinks.jsonl import JsonlSink
+from aerovis.sources.base import FrameSelection
+from aerovis.sources.video import VideoSource
+
+REPO = Path(__file__).resolve().parents[1]
+OUT = REPO / "benchmarks" / "out"
+DECISION_STAGES = ("track", "time_to_contact", "steering", "events")
+
+
+def render_clip(frames: int) -> Path:
+    path = OUT / f"tracks-swarm-{frames}.mp4"
+    if path.exists():
+        return path
+    spec = importlib.util.spec_from_file_location("render_tracks",
+                                                  REPO / "samples" / "render_tracks.py")
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["render_tracks"] = module
+    spec.loader.exec_module(module)
+    OUT.mkdir(parents=True, exist_ok=True)
+    module.render_clip(path, module.plan_swarm(5, frames))
+    return path
+
+
+def bare_loop(path: Path) -> int:
+    lower, upper = np.array([0, 100, 20], np.uint8), np.array([5, 255, 255], np.uint8)
+    lower1, upper1 = np.array([175, 100, 20], np.uint8), np.array([179, 255, 255], np.uint8)
+    kernel = np.ones((3, 3), np.uint8)
+    capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+    count = 0
+    while True:
+        ok, image = capture.read()
+        if not ok:
+            break
+        hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+        mask = cv2.inRange(hsv, lower, upper) | cv2.inRange(hsv, lower1, upper1)
+        mask = cv2.dilate(cv2.erode(mask, kernel, iterations=2), kernel, iterations=2)
+        for contour in cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)[-2]:
+            cv2.contourArea(contour)
+            cv2.boundingRect(contour)
+            cv2.moments(contour)
+            cv2.minEnclosingCircle(contour)
+        count += 1
+    return count
+
+
+def pipelines() -> tuple[PipelineSpec, PipelineSpec]:
+    full = load_pipeline_file(resolve_pipeline("red-obstacle-track"), hfov_deg=80.0)
+    detection = PipelineSpec(full.name, full.description, full.path,
+                             [s for s in full.stages if s.name not in DECISION_STAGES])
+    return detection, full
+
+
+def in_process(spec: PipelineSpec) -> Callable[[Path], int]:
+    def run(path: Path) -> int:
+        with open(os.devnull, "w") as devnull:
+            stats = run_detect(PipelineRunner(spec), [VideoSource(path, FrameSelection())],
+                               [JsonlSink(devnull)])
+        return stats.frames
+    return run
+
+
+def timed(work: Callable[[Path], int], path: Path) -> float:
+    started = time.perf_counter()
+    frames = work(path)
+    return frames / (time.perf_counter() - started)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=300)
+    parser.add_argument("--rounds", type=int, default=3)
+    args = parser.parse_args()
+    path = render_clip(args.frames)
+    detection, full = pipelines()
+    runs = {"bare OpenCV loop": bare_loop, "detection only": in_process(detection),
+            "with tracks and events": in_process(full)}
+    rates: dict[str, list[float]] = {name: [] for name in runs}
+    for _ in range(args.rounds):
+        for name, job in runs.items():
+            rates[name].append(timed(job, path))
+    medians = {name: statistics.median(r) for name, r in rates.items()}
+    print(f"clip: {path.name}, {args.frames} frames 1280x720 H.264, 10 obstacles, "
+          f"{os.cpu_count()} cores, OpenCV {cv2.__version__}, median of {args.rounds} rounds")
+    for name, rate in medians.items():
+        print(f"  {name:<24} {rate:8.1f} frames/s")
+    bare = medians["bare OpenCV loop"]
+    print(f"  ratio with/without tracks and events: "
+          f"{medians['with tracks and events'] / medians['detection only']:.2f} (goal >= 0.9)")
+    print(f"  ratio to the bare loop: detection only {medians['detection only'] / bare:.2f}, "
+          f"with tracks and events {medians['with tracks and events'] / bare:.2f}")
+
+
+if __name__ == "__main__":
+    main()
