@@ -44,8 +44,9 @@ def test_pipelines_lists_the_shipped_ones(cli) -> None:
     assert "red-obstacle-paper  Seed 000's" in result.stdout
     rows = json.loads(cli("pipelines", "--json").stdout)
     assert [r["name"] for r in rows] == ["entry-points", "entry-points-paper", "person",
-                                         "person-aerial", "person-hog", "red-obstacle",
-                                         "red-obstacle-paper"]
+                                         "person-aerial", "person-hog", "person-proceed",
+                                         "red-obstacle", "red-obstacle-paper",
+                                         "red-obstacle-track"]
 
 
 def test_validate_reports_the_chain(cli) -> None:

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import typer
+from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
@@ -64,21 +65,39 @@ def _default(field: FieldInfo) -> Any:
     return None if field.default is PydanticUndefined else field.default
 
 
+def _nested_model(annotation: Any) -> type[BaseModel] | None:
+    """The model of a `list[Model]` parameter (e.g. the rules of `events`), if it is one."""
+    args = typing.get_args(annotation)
+    if typing.get_origin(annotation) is list and args and isinstance(args[0], type) \
+            and issubclass(args[0], BaseModel):
+        return args[0]
+    return None
+
+
+def _describe_fields(model: type[BaseModel]) -> list[dict[str, Any]]:
+    """Name, type, default and description of each field; a list of models lists theirs."""
+    rows = []
+    for pname, field in model.model_fields.items():
+        row: dict[str, Any] = {
+            "name": pname,
+            "type": type_name(field.annotation),
+            "required": field.is_required(),
+            "default": _default(field),
+            "description": field.description or "",
+        }
+        nested = _nested_model(field.annotation)
+        if nested is not None:
+            row["fields"] = _describe_fields(nested)
+        rows.append(row)
+    return rows
+
+
 def stage_catalogue() -> list[dict[str, Any]]:
     """Every registered stage with its slots and parameters, as plain data."""
     catalogue = []
     for name in sorted(REGISTRY):
         cls = REGISTRY[name]
-        params = [
-            {
-                "name": pname,
-                "type": type_name(field.annotation),
-                "required": field.is_required(),
-                "default": _default(field),
-                "description": field.description or "",
-            }
-            for pname, field in cls.Params.model_fields.items()
-        ]
+        params = _describe_fields(cls.Params)
         catalogue.append({"name": name, "summary": cls.summary, "reads": list(cls.reads),
                           "writes": list(cls.writes), "params": params})
     return catalogue
@@ -99,6 +118,9 @@ def stages(
         for p in entry["params"]:
             default = "required" if p["required"] else f"default {json.dumps(p['default'])}"
             print(f"  {p['name']} ({p['type']}; {default}): {p['description']}")
+            for f in p.get("fields", []):
+                inner = "required" if f["required"] else f"default {json.dumps(f['default'])}"
+                print(f"    - {f['name']} ({f['type']}; {inner}): {f['description']}")
         print()
     print("slots: " + "; ".join(f"{k}: {v}" for k, v in SLOTS.items()))
 

@@ -8,7 +8,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 #: (cx, cy, w, h) in pixels.
 Box = tuple[float, float, float, float]
@@ -91,6 +90,10 @@ def assign(
     """The (track index, detection index) pairs of the cheapest allowed one-to-one matching."""
     if not predicted or not detected:
         return []
+    # Imported here: scipy.optimize takes a quarter of a second to import, which every
+    # `aerovis` command would pay (a live stream's first frames would be missed).
+    from scipy.optimize import linear_sum_assignment
+
     cost = np.array([[pair_cost(p, d, min_iou, max_distance_diag) for d in detected]
                      for p in predicted])
     rows, cols = linear_sum_assignment(cost)
