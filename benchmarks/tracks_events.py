@@ -8,8 +8,10 @@ view at once (samples/render_tracks.py), then times, alternating rounds on the s
 - **detection only**: the `red-obstacle-track` pipeline without its last four stages;
 - **with tracks and events**: the whole `red-obstacle-track` pipeline;
 
-both aerovis runs through `run_detect` with JSON lines to /dev/null. Prints frames/s, the
-ratio of the full pipeline to detection only (goal: >= 0.9) and both against the bare loop.
+both aerovis runs through `run_detect` with JSON lines to /dev/null, after one warm-up run of
+each (the first use of `track` imports scipy.optimize, about 0.3 s once per process). Prints
+frames/s, the ratio of the full pipeline to detection only (goal: >= 0.9) and both against
+the bare loop.
 
     python benchmarks/tracks_events.py [--frames 300] [--rounds 3]
 """
@@ -110,6 +112,10 @@ def main() -> None:
     runs = {"bare OpenCV loop": bare_loop, "detection only": in_process(detection),
             "with tracks and events": in_process(full)}
     rates: dict[str, list[float]] = {name: [] for name in runs}
+    # Warm-up: `track` imports scipy.optimize (about 0.3 s, once per process) on first use;
+    # that is start-up, not throughput.
+    for job in runs.values():
+        job(path)
     for _ in range(args.rounds):
         for name, job in runs.items():
             rates[name].append(timed(job, path))

@@ -67,11 +67,16 @@ def pair_cost(predicted: Box, detected: Box, min_iou: float, max_distance_diag: 
     - similar sizes, no overlap, centres within the gate: 1.5 to 2.5;
     - anything else is forbidden.
     """
+    dx, dy = abs(predicted[0] - detected[0]), abs(predicted[1] - detected[1])
+    distance = math.hypot(dx, dy)
+    gate = max(max_distance_diag * math.hypot(predicted[2], predicted[3]), 1e-9)
+    apart = (dx > (predicted[2] + detected[2]) / 2 + NEST_PAD * predicted[2] + 3.0
+             or dy > (predicted[3] + detected[3]) / 2 + NEST_PAD * predicted[3] + 3.0)
+    if apart and distance > gate:  # most pairs of a busy frame: decided without the rest
+        return _FORBIDDEN
     area_ratio = (detected[2] * detected[3]) / max(predicted[2] * predicted[3], 1e-9)
     similar = SIMILAR_AREA[0] <= area_ratio <= SIMILAR_AREA[1]
     overlap = iou(predicted, detected)
-    distance = math.hypot(predicted[0] - detected[0], predicted[1] - detected[1])
-    gate = max(max_distance_diag * math.hypot(predicted[2], predicted[3]), 1e-9)
     if similar and overlap > 0 and overlap >= min_iou:
         return 1.0 - overlap + 0.1 * min(distance / gate, 1.0)
     pad_w, pad_h = NEST_PAD * predicted[2] + 3.0, NEST_PAD * predicted[3] + 3.0
