@@ -61,7 +61,8 @@ class InputError(AerovisError):
 
 
 class OutputError(AerovisError):
-    """An output could not be opened or written, e.g. a full disk (exit 3)."""
+    """An output could not be opened or written, e.g. a full disk or a missing serial device
+    (exit 3)."""
 
     exit_code = ExitCode.OUTPUT
 

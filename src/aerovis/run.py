@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from aerovis.errors import InputError, StreamError
-from aerovis.frame import frame_record
+from aerovis.frame import event_record, frame_record
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.sinks.frames import FrameSink, deliver
 from aerovis.sources.base import Source
@@ -51,6 +51,7 @@ class RunStats:
     frames: int = 0
     frames_with_detections: int = 0
     detections: int = 0
+    events: int = 0
     seconds: float = 0.0
     read_failures: list[str] = field(default_factory=list)
     streams_lost: list[str] = field(default_factory=list)
@@ -93,6 +94,12 @@ def run_detect(
                 detections = result.detections
                 record = frame_record(frame, detections, result.fields)
                 deliver(sinks, frame, record)
+                for event in result.events:  # after their frame's record, in order
+                    event_line = event_record(frame, event)
+                    for sink in sinks:
+                        if not isinstance(sink, FrameSink):  # pictures carry no events
+                            sink.write(event_line)
+                stats.events += len(result.events)
                 stats.frames += 1
                 stats.detections += len(detections)
                 stats.frames_with_detections += bool(detections)

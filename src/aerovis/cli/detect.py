@@ -31,9 +31,11 @@ from aerovis.outputs import (
 from aerovis.pipeline.loader import PipelineSpec, load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import DEFAULT_PIPELINE, resolve_pipeline
-from aerovis.run import RunStats, run_detect
+from aerovis.run import RunStats, Sink, run_detect
 from aerovis.sinks.annotate import open_annotate_sink
+from aerovis.sinks.events_only import EventsOnly
 from aerovis.sinks.jsonl import JsonlSink
+from aerovis.sinks.mavlink import MavlinkSink, is_mavlink
 from aerovis.sinks.udp import UdpSink
 from aerovis.sources.base import FrameSelection
 from aerovis.sources.resolve import StreamOptions, files_read, resolve_inputs
@@ -130,6 +132,18 @@ def detect(
         1.0, "--annotate-scale", rich_help_panel="Annotated output",
         help="Shrink the annotated frames by this factor, e.g. 0.5.",
     ),
+    events_only: bool = typer.Option(
+        False, "--events-only",
+        help="Write only event records (from an `events` stage), not one record per frame.",
+    ),
+    mavlink_target: str | None = typer.Option(
+        None, "--mavlink-target", metavar="LABEL",
+        help="With --out mavlink:...: send LANDING_TARGET and NAMED_VALUE_FLOAT for this label.",
+    ),
+    hfov_deg: float | None = typer.Option(
+        None, "--hfov-deg", min=1.0, max=179.0,
+        help="Camera's horizontal field of view, degrees: angles without a calibration.",
+    ),
     profile: bool = typer.Option(False, "--profile", help="Print time per stage on stderr."),
     quiet: bool = typer.Option(
         False, "--quiet", "-q",
@@ -147,9 +161,16 @@ def detect(
     (the frame in hand is finished and the summary printed).
     """
     messages = Messages(quiet=quiet)
+    if mavlink_target is not None and not any(is_mavlink(o) for o in out):
+        raise UsageError("--mavlink-target needs a MAVLink output",
+                         "add --out mavlink:udpout:HOST:PORT (or mavlink:tcp:..., a serial port)")
     distance_of = _distance_source(distance, distance_log, distance_tolerance)
     camera = load_calibration(calibration) if calibration else None
-    spec = load_pipeline_file(resolve_pipeline(pipeline), calibration=camera)
+    spec = load_pipeline_file(resolve_pipeline(pipeline), calibration=camera, hfov_deg=hfov_deg)
+    for warning in spec.warnings:
+        messages.warn(warning)
+    if mavlink_target is not None:
+        _check_angles(spec, camera is not None or hfov_deg is not None)
     if verbose:
         messages.info(f"pipeline {spec.name} ({spec.path}): "
                       + " -> ".join(s.name for s in spec.stages))
@@ -161,7 +182,8 @@ def detect(
     sources = resolve_inputs(inputs, selection, messages.warn, stream, status=messages.info)
     _check_distance_is_used(spec, distance_of, camera, messages)
     read = [*files_read(sources), *(p for p in (spec.path, calibration, distance_log) if p)]
-    files_out = [("--out", Path(o)) for o in out if not o.startswith("udp://") and not is_stdout(o)]
+    files_out = [("--out", Path(o)) for o in out
+                 if not o.startswith("udp://") and not is_stdout(o) and not is_mavlink(o)]
     if annotate is not None and not annotate.startswith("udp://"):
         files_out.append(("--annotate", Path(annotate)))
     refuse_outputs_that_are_inputs(files_out, read)
@@ -171,7 +193,7 @@ def detect(
     if annotate is not None:
         sinks.append(open_annotate_sink(annotate, sources, annotate_scale, report=messages.info))
     try:
-        sinks[:0] = _open_sinks(out, messages)
+        sinks[:0] = _open_sinks(out, messages, events_only, mavlink_target)
     except BaseException:
         _close_all(sinks)
         raise
@@ -208,16 +230,33 @@ def _progress(
     return PlainProgress(totals, interval_s)
 
 
-def _open_sinks(outs: list[str], messages: Messages) -> list[JsonlSink | UdpSink]:
-    """File sinks (and `-`, stdout) replace stdout; udp:// sinks send datagrams beside
-    whichever is used."""
+def _open_sinks(outs: list[str], messages: Messages, events_only: bool = False,
+                mavlink_target: str | None = None) -> list[Sink]:
+    """File sinks (and `-`, stdout) replace stdout; udp:// and mavlink: sinks send beside
+    whichever is used. MAVLink opens first, so that a bad address leaves any output file
+    untouched."""
+    links: list[Sink] = [MavlinkSink(o, mavlink_target, messages.warn)
+                         for o in outs if is_mavlink(o)]
     datagrams = [UdpSink(o, messages.warn) for o in outs if o.startswith("udp://")]
-    named = [o for o in outs if not o.startswith("udp://")]
+    named = [o for o in outs if not o.startswith("udp://") and not is_mavlink(o)]
     if named.count("-") > 1:
         raise UsageError("--out - (stdout) is named twice", "give each output once")
     files = [JsonlSink(sys.stdout) if is_stdout(o) else JsonlSink.to_file(Path(o))
              for o in named]
-    return [*(files or [JsonlSink(sys.stdout)]), *datagrams]
+    lines: list[Sink] = [*(files or [JsonlSink(sys.stdout)]), *datagrams]
+    if events_only:
+        lines = [EventsOnly(sink) for sink in lines]
+    return [*lines, *links]
+
+
+def _check_angles(spec: PipelineSpec, camera_known: bool) -> None:
+    """LANDING_TARGET carries angles: the pipeline must compute them."""
+    if not any(stage.name == "steering" for stage in spec.stages):
+        raise UsageError(f"--mavlink-target: pipeline {spec.name} computes no angles",
+                         "add a `steering` stage after the detector (see `aerovis stages`)")
+    if not camera_known:
+        raise UsageError("--mavlink-target needs the camera's angles",
+                         "give --calibration FILE or --hfov-deg DEGREES")
 
 
 def _check_distance_is_used(
@@ -266,7 +305,9 @@ def _summarise(stats: RunStats, messages: Messages, stop: _StopFlag) -> None:
     rate = stats.frames / stats.seconds if stats.seconds > 0 else 0.0
     messages.info(
         f"{stats.frames} frames, {stats.frames_with_detections} with detections "
-        f"({stats.detections} in all), {stats.seconds:.2f} s, {rate:.1f} frames/s"
+        f"({stats.detections} in all), "
+        + (f"{stats.events} event(s), " if stats.events else "")
+        + f"{stats.seconds:.2f} s, {rate:.1f} frames/s"
         + (f" ({stop.describe()})" if stats.interrupted else "")
     )
 

@@ -7,7 +7,7 @@ stage wrote. Every error names the file, the line and the key path.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +36,8 @@ class PipelineSpec:
     description: str
     path: Path | None
     stages: list[Stage]
+    #: Problems that do not stop the pipeline (e.g. a rule for a label no stage emits).
+    warnings: list[str] = field(default_factory=list)
 
 
 class _Reporter:
@@ -77,8 +79,10 @@ def summarise_pipeline_file(path: Path) -> PipelineSummary:
                            [str(n) for n in names])
 
 
-def load_pipeline_file(path: Path, calibration: Calibration | None = None) -> PipelineSpec:
-    """Read and validate a pipeline file; `calibration` is the command line's, if any."""
+def load_pipeline_file(path: Path, calibration: Calibration | None = None,
+                       hfov_deg: float | None = None) -> PipelineSpec:
+    """Read and validate a pipeline file; `calibration` (and the camera's horizontal field of
+    view `hfov_deg`) are the command line's, if any."""
     try:
         if path.is_file() and path.stat().st_size > MAX_PIPELINE_BYTES:
             raise PipelineError(
@@ -97,12 +101,14 @@ def load_pipeline_file(path: Path, calibration: Calibration | None = None) -> Pi
     except OSError as exc:
         raise PipelineError(f"cannot read pipeline file {path}: {exc}") from None
     return load_pipeline_text(text, filename=str(path), base_dir=path.resolve().parent,
-                              default_name=path.stem, path=path, calibration=calibration)
+                              default_name=path.stem, path=path, calibration=calibration,
+                              hfov_deg=hfov_deg)
 
 
 def load_pipeline_text(
     text: str, filename: str, base_dir: Path, default_name: str = "pipeline",
     path: Path | None = None, calibration: Calibration | None = None,
+    hfov_deg: float | None = None,
 ) -> PipelineSpec:
     """Validate pipeline YAML given as text; relative paths resolve against `base_dir`."""
     doc = parse_located(text, filename)
@@ -126,10 +132,11 @@ def load_pipeline_text(
             ("stages",), "the pipeline has no stages",
             "list at least one, e.g. `stages: [{hsv_mask: {...}}, {contours: {}}, {emit: {}}]`",
         )
-    setup = StageSetup(base_dir=base_dir, calibration=calibration)
+    setup = StageSetup(base_dir=base_dir, calibration=calibration, hfov_deg=hfov_deg)
     stages = [_build_stage(i, item, setup, report) for i, item in enumerate(raw_stages)]
     _check_data_flow(stages, report)
-    return PipelineSpec(name=name, description=description, path=path, stages=stages)
+    return PipelineSpec(name=name, description=description, path=path, stages=stages,
+                        warnings=_label_warnings(stages, report))
 
 
 def _check_version(top: dict[str, Any], report: _Reporter) -> None:
@@ -210,3 +217,24 @@ def _check_data_flow(stages: list[Stage], report: _Reporter) -> None:
             ("stages",), "no stage writes detections, so every record would be empty",
             "end the pipeline with `emit` (or a detector stage)",
         )
+
+
+def _label_warnings(stages: list[Stage], report: _Reporter) -> list[str]:
+    """A warning for each label a stage's parameters name that no stage before it emits, when
+    every stage writing detections says which labels it gives."""
+    known: set[str] = set()
+    warnings = []
+    for index, stage in enumerate(stages):
+        used = stage.labels_used() - known
+        if used:
+            label = sorted(used)[0]
+            emits = ", ".join(sorted(known)) or "none"
+            warnings.append(f"{report.where(('stages', index, stage.name))}: no earlier stage "
+                            f"emits label {label!r} (labels emitted: {emits}), so its rule "
+                            "never matches; check the spelling")
+        emitted = stage.labels_emitted()
+        if emitted is None and "detections" in stage.slots_written() \
+                and "detections" not in stage.slots_read():
+            return []  # a detector that cannot say its labels: nothing to check against
+        known |= emitted or set()
+    return warnings

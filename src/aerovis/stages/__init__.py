@@ -8,6 +8,7 @@ from aerovis.stages import (
     detect,
     edges,
     emit,
+    events,
     filters,
     frames,
     intensity,
@@ -15,12 +16,15 @@ from aerovis.stages import (
     morphology,
     panes,
     polygon,
+    steering,
+    track,
+    ttc,
     undistort,
 )
 from aerovis.stages.base import REGISTRY, FrameContext, Stage
 
 __all__ = [
-    "REGISTRY", "FrameContext", "Stage", "circle", "classify", "color", "contours",
-    "detect", "edges", "emit", "filters", "frames", "intensity", "metric", "morphology",
-    "panes", "polygon", "undistort",
+    "REGISTRY", "FrameContext", "Stage", "circle", "classify", "color", "contours", "detect",
+    "edges", "emit", "events", "filters", "frames", "intensity", "metric", "morphology",
+    "panes", "polygon", "steering", "track", "ttc", "undistort",
 ]
