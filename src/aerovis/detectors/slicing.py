@@ -17,9 +17,11 @@ import numpy as np
 
 from aerovis.detectors.decoders import Candidate
 
-#: People this tall at the network input are found reliably by small detectors; slices sized
-#: from `min_person_px` bring the smallest wanted person to this height.
-TARGET_INPUT_PX = 32
+#: The height, px at the network input, that slices sized from `min_person_px` bring the
+#: smallest wanted person to. Measured with YOLOX-Nano on real people shown at known heights
+#: (benchmarks/person_size.py): at 0.4 it finds 41 % of them 32 px tall, 69 % at 40 px, 84 %
+#: at 48 px and 91 % at 64 px; 48 px is where recall has nearly levelled off.
+PERSON_INPUT_PX = 48
 #: A box within this many pixels of an interior slice edge counts as cut by it.
 CUT_MARGIN_PX = 3.0
 
@@ -79,9 +81,11 @@ def grid_slices(width: int, height: int, cols: int, rows: int, overlap: float) -
     return rects
 
 
-def side_for_person(min_person_px: int, input_size: tuple[int, int]) -> int:
-    """The slice side that brings a `min_person_px` person to TARGET_INPUT_PX at the input."""
-    return max(32, round(min_person_px * min(input_size) / TARGET_INPUT_PX))
+def side_for_person(min_person_px: int, input_size: tuple[int, int],
+                    person_input_px: int = PERSON_INPUT_PX) -> int:
+    """The slice side that brings a `min_person_px` person to `person_input_px` at the input
+    (the slice is resized to the input's shorter side)."""
+    return max(32, round(min_person_px * min(input_size) / person_input_px))
 
 
 def is_cut(box: tuple[float, float, float, float], rect: Rect) -> bool:

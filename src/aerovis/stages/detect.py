@@ -25,6 +25,7 @@ from aerovis.detectors.net import load_network
 from aerovis.detectors.preprocess import prepare
 from aerovis.detectors.profile import load_profile
 from aerovis.detectors.slicing import (
+    PERSON_INPUT_PX,
     Found,
     Rect,
     grid_slices,
@@ -81,8 +82,12 @@ class DnnDetectParams(Params):
                        description="COLUMNSxROWS of overlapping slices, e.g. 3x3")
     slice_px: int | None = Field(None, ge=32, description="side of square slices, px")
     min_person_px: int | None = Field(
-        None, ge=4, le=2000, description="size the slices so people this tall, px, reach 32 px "
-        "at the network input (instead of slice_px)")
+        None, ge=4, le=2000, description="size the slices so people this tall, px, reach "
+        "person_input_px at the network input (instead of slice_px)")
+    person_input_px: int | None = Field(
+        None, ge=8, le=416, description=f"with min_person_px: the height, px at the network "
+        f"input, a min_person_px person is brought to (default {PERSON_INPUT_PX}: YOLOX-Nano "
+        "finds most people that tall; larger finds more and needs more slices)")
     overlap: float = Field(0.2, ge=0, lt=0.9, description="slice overlap, fraction of a slice")
     whole_frame: bool = Field(True, description="with slices, also run on the whole frame")
     slices_when: Literal["always", "nothing_found"] = Field(
@@ -101,6 +106,8 @@ class DnnDetectParams(Params):
         ways = [self.tiles != "1x1", self.slice_px is not None, self.min_person_px is not None]
         if sum(ways) > 1:
             raise ValueError("give one of tiles, slice_px and min_person_px")
+        if self.person_input_px is not None and self.min_person_px is None:
+            raise ValueError("person_input_px needs min_person_px")
         return self
 
     def grid(self) -> tuple[int, int]:
@@ -170,34 +177,53 @@ class DnnDetect(Stage):
                     "(which adapts to the frame), or no slicing")
             return sized_slices(width, height, p.slice_px, p.overlap)
         if p.min_person_px is not None:
-            side = min(side_for_person(p.min_person_px, self.profile.input_size),
-                       width, height)
+            side = min(side_for_person(p.min_person_px, self.profile.input_size,
+                                       p.person_input_px or PERSON_INPUT_PX), width, height)
             return sized_slices(width, height, side, p.overlap)
         return []
 
-    def process(self, ctx: FrameContext) -> None:
+    def passes(self, image: np.ndarray, threshold: float) -> tuple[list[Found], list[Found]]:
+        """What the whole-frame pass and the slices find above `threshold`, in frame pixels.
+
+        The slices are skipped (an empty list) when `slices_when` is `nothing_found` and the
+        whole-frame pass found something."""
         p: DnnDetectParams = self.params
-        height, width = ctx.image.shape[:2]
-        found: list[Found] = []
+        height, width = image.shape[:2]
+        whole: list[Found] = []
         if not p.sliced or p.whole_frame:
-            found += [Found(c, False) for c in self._detect(ctx.image, p.confidence)]
-        if p.sliced and not (p.slices_when == "nothing_found" and found):
+            whole = [Found(c, False) for c in self._detect(image, threshold)]
+        parts: list[Found] = []
+        if p.sliced and not (p.slices_when == "nothing_found" and whole):
             for rect in self.slices(width, height):
-                part = ctx.image[rect.y:rect.y + rect.h, rect.x:rect.x + rect.w]
-                for c in self._detect(part, p.confidence):
+                part = image[rect.y:rect.y + rect.h, rect.x:rect.x + rect.w]
+                for c in self._detect(part, threshold):
                     box = (c.box[0] + rect.x, c.box[1] + rect.y, c.box[2], c.box[3])
-                    found.append(Found(Candidate(c.class_id, c.confidence, box),
+                    parts.append(Found(Candidate(c.class_id, c.confidence, box),
                                        is_cut(box, rect)))
+        return whole, parts
+
+    def combine(self, found: list[Found], width: int, height: int) -> list[Detection]:
+        """The detections of a frame from what its passes found: merged across passes (when
+        sliced), clipped to the frame, boxes under `min_box_px` dropped."""
+        p: DnnDetectParams = self.params
         candidates = merge(found, p.merge, p.merge_threshold) if p.sliced \
             else [f.candidate for f in found]
         names = self.profile.classes
+        detections = []
         for candidate in candidates:
             label = names[candidate.class_id] if candidate.class_id < len(names) \
                 else str(candidate.class_id)
             detection = to_detection(candidate, label, width, height)
             w, h = detection.bbox[2:]
             if w > 0 and h > 0 and max(w, h) >= p.min_box_px:
-                ctx.detections.append(detection)
+                detections.append(detection)
+        return detections
+
+    def process(self, ctx: FrameContext) -> None:
+        p: DnnDetectParams = self.params
+        height, width = ctx.image.shape[:2]
+        whole, parts = self.passes(ctx.image, p.confidence)
+        ctx.detections.extend(self.combine(whole + parts, width, height))
         if p.proceed:
             ctx.fields["proceed"] = bool(ctx.detections)
 
