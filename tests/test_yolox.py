@@ -16,8 +16,8 @@ from aerovis.detectors.decoders import Candidate, decode_yolox
 from aerovis.detectors.net import OnnxRuntimeNetwork, OpenCvNetwork, load_net
 from aerovis.detectors.preprocess import prepare
 from aerovis.detectors.profile import load_profile
-from aerovis.detectors.scoring import Tally, load_truth, score_image
-from aerovis.detectors.slicing import Found, Rect, is_cut, merge, sized_slices
+from aerovis.detectors.scoring import Tally, TruthImage, load_truth, score_image
+from aerovis.detectors.slicing import Found, Rect, is_cut, merge, side_for_person, sized_slices
 from aerovis.errors import PipelineError
 from aerovis.frame import Frame
 from aerovis.pipeline.loader import load_pipeline_text
@@ -368,3 +368,82 @@ def test_slice_passes_and_minimum_box(tmp_path: Path, options: str, passes: int,
     boxes = _boxes(runner, np.zeros((96, 160, 3), np.uint8))
     assert counter.passes == passes
     assert len(boxes) == found
+
+
+# ----------------------------------------------------------------------------- slice size
+
+@pytest.mark.parametrize(("person_input_px", "side"), [(None, 60), (32, 60), (48, 40)])
+def test_person_input_px_sizes_the_slices(tmp_path: Path, person_input_px: int | None,
+                                          side: int) -> None:
+    """A 64 px input: a 30 px person reaches 32 px (the default) in 60 px slices, 48 px in
+    40 px slices."""
+    _onnx_constant_model(tmp_path / "yolox.onnx", _yolox_rows())
+    profile = _yolox_profile(tmp_path, "letterbox")
+    extra = "" if person_input_px is None else f", person_input_px: {person_input_px}"
+    runner = _runner(f"dnn_detect: {{profile: {profile.name}, backend: opencv, "
+                     f"min_person_px: 30{extra}}}", tmp_path)
+    rects = runner.spec.stages[0].slices(320, 240)  # type: ignore[attr-defined]
+    assert {(r.w, r.h) for r in rects} == {(side, side)}
+    assert side_for_person(30, (416, 416), 48) == 260
+
+
+def test_person_input_px_without_min_person_px_exits_2_with_one_line(tmp_path: Path,
+                                                                      cli) -> None:
+    _onnx_constant_model(tmp_path / "yolox.onnx", _yolox_rows())
+    _yolox_profile(tmp_path, "letterbox")
+    pipeline = tmp_path / "p.yaml"
+    pipeline.write_text("version: 1\nstages:\n  - dnn_detect: {profile: yolox-letterbox.yaml, "
+                        "slice_px: 64, person_input_px: 48, backend: opencv}\n")
+    image = tmp_path / "small.png"
+    cv2.imwrite(str(image), np.zeros((240, 320, 3), np.uint8))
+    result = cli("detect", image, "--pipeline", pipeline, "-q")
+    assert result.code == 2 and result.stdout == ""
+    (line,) = result.stderr.strip().splitlines()
+    assert "person_input_px needs min_person_px" in line
+
+
+def test_onnxruntime_threads_sleep_between_passes(tmp_path: Path) -> None:
+    """Spinning worker threads halve the speed on a shared 2-core machine."""
+    pytest.importorskip("onnxruntime", reason="the onnxruntime extra is not installed")
+    _onnx_constant_model(tmp_path / "yolox.onnx", _yolox_rows())
+    options = OnnxRuntimeNetwork(tmp_path / "yolox.onnx")._session.get_session_options()
+    assert options.get_session_config_entry("session.intra_op.allow_spinning") == "0"
+
+
+def _small_pedestrians(person_px: int) -> tuple[np.ndarray, TruthImage]:
+    """The Penn-Fudan photos shrunk so that their people are about `person_px` tall, pasted
+    on a real 1920x1080 drone frame with nobody in it; the truth boxes scale exactly."""
+    truth = [t for t in load_truth(PEOPLE / "truth.jsonl") if t.file.startswith("pennfudan")]
+    frame = cv2.imread(str(PEOPLE / "auair_20190906150731_x_0003577.jpg"))
+    persons, ignore = [], []
+    for i, t in enumerate(truth):
+        photo = cv2.imread(str(PEOPLE / t.file))
+        scale = person_px / float(np.median([p[3] for p in t.persons]))
+        small = cv2.resize(photo, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+        x, y = 40 + (i % 5) * 380, 60 + (i // 5) * 340
+        frame[y:y + small.shape[0], x:x + small.shape[1]] = small
+        persons += [(x + b[0] * scale, y + b[1] * scale, b[2] * scale, b[3] * scale)
+                    for b in t.persons]
+        ignore += [(x + b[0] * scale, y + b[1] * scale, b[2] * scale, b[3] * scale)
+                   for b in t.ignore]
+    return frame, TruthImage("pedestrians", "rendered", persons, ignore)
+
+
+@needs_yolox
+@needs_people
+def test_person_aerial_finds_real_people_shrunk_to_35_px(yolox_on_path: None) -> None:
+    """Real pedestrians shrunk to 35 px (exact truth) on a real drone frame: 8 px at the
+    whole-frame input, which finds none; the shipped slices (35 px at the input) find 18 of
+    31, person_input_px 48 (52 px at the input) 26 (measured with onnxruntime and OpenCV)."""
+    frame, truth = _small_pedestrians(35)
+    whole = score_image(_boxes(_shipped("person-yolox"), frame), truth)
+    shipped = score_image(_boxes(_shipped("person-aerial"), frame), truth)
+    path = PIPELINES / "person-aerial.yaml"
+    larger = PipelineRunner(load_pipeline_text(
+        path.read_text().replace("person_input_px: 32", "person_input_px: 48"), str(path),
+        PIPELINES))
+    found_48 = score_image(_boxes(larger, frame), truth)
+    assert whole.hits <= 2
+    assert shipped.recall >= 0.5 and shipped.precision >= 0.9, vars(shipped)
+    assert found_48.recall >= shipped.recall + 0.15 and found_48.precision >= 0.9, \
+        vars(found_48)

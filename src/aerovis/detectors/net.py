@@ -48,7 +48,12 @@ class OpenCvNetwork:
 
 
 class OnnxRuntimeNetwork:
-    """An ONNX model run by onnxruntime on the CPU."""
+    """An ONNX model run by onnxruntime on the CPU.
+
+    Its worker threads sleep between passes instead of spinning: on a 2-core machine shared
+    with other work (load average 6-10), spinning threads took a YOLOX-Nano pass from about
+    21 ms to 42-44 ms, because they compete for the cores they wait on.
+    """
 
     def __init__(self, path: Path) -> None:
         try:
@@ -58,6 +63,8 @@ class OnnxRuntimeNetwork:
                                 f"install it with: {ONNXRUNTIME_INSTALL}") from None
         options = onnxruntime.SessionOptions()
         options.log_severity_level = 3
+        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+        options.add_session_config_entry("session.inter_op.allow_spinning", "0")
         try:
             self._session = onnxruntime.InferenceSession(
                 str(path), options, providers=["CPUExecutionProvider"])

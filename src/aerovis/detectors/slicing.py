@@ -18,10 +18,14 @@ import numpy as np
 from aerovis.detectors.decoders import Candidate
 
 #: The height, px at the network input, that slices sized from `min_person_px` bring the
-#: smallest wanted person to. Measured with YOLOX-Nano on real people shown at known heights
-#: (benchmarks/person_size.py): at 0.4 it finds 41 % of them 32 px tall, 69 % at 40 px, 84 %
-#: at 48 px and 91 % at 64 px; 48 px is where recall has nearly levelled off.
-PERSON_INPUT_PX = 48
+#: smallest wanted person to. YOLOX-Nano, real people shown at known heights at 0.4
+#: (benchmarks/person_size.py): 41 % found at 32 px, 69 % at 40, 84 % at 48, 91 % at 64 for
+#: upright pedestrians; drone-view people level off near 30 % at any height. Larger targets
+#: also make more false persons of small blobs on real drone frames, so person-aerial's rule
+#: (best drone recall at precision >= 0.8 with no false person on the pictures without people,
+#: benchmarks/person_slicing.py) picks 32; 48 finds more small upright people
+#: (benchmarks/README.md) where a few false alarms are acceptable.
+PERSON_INPUT_PX = 32
 #: A box within this many pixels of an interior slice edge counts as cut by it.
 CUT_MARGIN_PX = 3.0
 

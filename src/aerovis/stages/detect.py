@@ -86,8 +86,9 @@ class DnnDetectParams(Params):
         "person_input_px at the network input (instead of slice_px)")
     person_input_px: int | None = Field(
         None, ge=8, le=416, description=f"with min_person_px: the height, px at the network "
-        f"input, a min_person_px person is brought to (default {PERSON_INPUT_PX}: YOLOX-Nano "
-        "finds most people that tall; larger finds more and needs more slices)")
+        f"input, a min_person_px person is brought to (default {PERSON_INPUT_PX}; larger finds "
+        "more small people, with more slices and more false persons: 48 found 87 % instead of "
+        "75 % of 30-50 px pedestrians, at twice the passes)")
     overlap: float = Field(0.2, ge=0, lt=0.9, description="slice overlap, fraction of a slice")
     whole_frame: bool = Field(True, description="with slices, also run on the whole frame")
     slices_when: Literal["always", "nothing_found"] = Field(
