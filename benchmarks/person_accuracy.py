@@ -153,6 +153,8 @@ def bare_loop(runner: PipelineRunner) -> Callable[[np.ndarray], object]:
 
 
 def speed(names: list[str], frame_count: int, photo: np.ndarray) -> None:
+    print("\nload average (1, 5, 15 min) before: " +
+          ", ".join(f"{v:.1f}" for v in os.getloadavg()))
     print("\n| pipeline | backend | 640x360 frames/s (bare, ratio) | 1920x1080 frames/s "
           "(bare, ratio) |")
     print("|---|---|---|---|")
@@ -172,7 +174,8 @@ def speed(names: list[str], frame_count: int, photo: np.ndarray) -> None:
                 fps = rate(lambda im, r=runner: r.process(Frame("b", 0, None, im)), frames[size])
                 bare = rate(bare_loop(runner), frames[size])
                 cells.append(f"{fps:.1f} ({bare:.1f}, {fps / bare:.2f})")
-            print(f"| {name} | {backend or 'opencv'} | {cells[0]} | {cells[1]} |")
+            print(f"| {name} | {backend or 'opencv'} | {cells[0]} | {cells[1]} |", flush=True)
+    print("\nload average after: " + ", ".join(f"{v:.1f}" for v in os.getloadavg()))
 
 
 def main() -> None:
