@@ -1,6 +1,7 @@
 """Recall, precision and false persons of the person pipelines on real photos, and their speed.
 
-    python benchmarks/person_accuracy.py [--speed-frames 5] [--skip-speed]
+    python benchmarks/person_accuracy.py [--speed-frames 5] [--skip-speed] [--skip-accuracy]
+                                         [--aerial-variants]
 
 Accuracy: every shipped person pipeline on `../shared/photos/people/` (ground photos, drone
 views with people 30-120 px, pictures without people), at several thresholds: a
@@ -12,8 +13,9 @@ single-colour frame (6x6x6 colours): a threshold at or below it makes a lens cap
 Speed: frames/s at 640x360 and 1920x1080 (a photo resized) for each pipeline and backend,
 next to a bare loop doing the same passes (blob + forward of each slice, no decoding or
 merging) with the same network on the same frames in the same run; the ratio is what to
-compare across machines. YOLOX-Nano is read from AEROVIS_MODELS, the cache, or
-../shared/models/yolox-nano/.
+compare across machines. `--aerial-variants` also times `person-aerial` on onnxruntime with
+other slice sizes (AERIAL_VARIANTS), with the passes each takes a frame. YOLOX-Nano is read
+from AEROVIS_MODELS, the cache, or ../shared/models/yolox-nano/.
 """
 
 from __future__ import annotations
@@ -53,9 +55,19 @@ CURVES: dict[str, list[float]] = {
 }
 
 
+#: person-aerial's slicing options timed by --aerial-variants.
+AERIAL_VARIANTS: dict[str, dict[str, int]] = {
+    "shipped": {},
+    "person_input_px: 48": {"person_input_px": 48},
+    "min_person_px: 60": {"min_person_px": 60},
+}
+
+
 def pipeline_document(name: str, threshold: float | None = None,
-                      backend: str | None = None) -> dict[str, Any]:
-    """A shipped pipeline's YAML, with its detector's threshold or backend replaced."""
+                      backend: str | None = None,
+                      options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """A shipped pipeline's YAML, with its detector's threshold, backend or other options
+    replaced."""
     document = yaml.safe_load((REPO / "pipelines" / f"{name}.yaml").read_text())
     for stage in document["stages"]:
         (kind, params), = stage.items()
@@ -64,12 +76,13 @@ def pipeline_document(name: str, threshold: float | None = None,
                 params["confidence"] = threshold
             if backend is not None and kind == "dnn_detect":
                 params["backend"] = backend
+            params.update(options or {})
     return document
 
 
-def runner_for(name: str, threshold: float | None = None,
-               backend: str | None = None) -> PipelineRunner:
-    text = yaml.safe_dump(pipeline_document(name, threshold, backend))
+def runner_for(name: str, threshold: float | None = None, backend: str | None = None,
+               options: dict[str, Any] | None = None) -> PipelineRunner:
+    text = yaml.safe_dump(pipeline_document(name, threshold, backend, options))
     return PipelineRunner(load_pipeline_text(text, f"{name}.yaml", REPO / "pipelines"))
 
 
@@ -178,11 +191,34 @@ def speed(names: list[str], frame_count: int, photo: np.ndarray) -> None:
     print("\nload average after: " + ", ".join(f"{v:.1f}" for v in os.getloadavg()))
 
 
+def aerial_variants(frame_count: int, photo: np.ndarray) -> None:
+    """frames/s of person-aerial's slicing variants on onnxruntime, with their passes."""
+    print("\n| person-aerial on onnxruntime | 640x360 passes, frames/s (bare) "
+          "| 1920x1080 passes, frames/s (bare) |")
+    print("|---|---|---|")
+    sizes = ((640, 360), (1920, 1080))
+    frames = {s: [cv2.resize(np.roll(photo, 37 * i, axis=1), s) for i in range(frame_count)]
+              for s in sizes}
+    for label, options in AERIAL_VARIANTS.items():
+        runner = runner_for("person-aerial", backend="onnxruntime", options=options)
+        stage = runner.spec.stages[0]
+        cells = []
+        for size in sizes:
+            passes = 1 + len(stage.slices(*size))  # type: ignore[attr-defined]
+            fps = rate(lambda im, r=runner: r.process(Frame("b", 0, None, im)), frames[size])
+            bare = rate(bare_loop(runner), frames[size])
+            cells.append(f"{passes}, {fps:.1f} ({bare:.1f})")
+        print(f"| {label} | {cells[0]} | {cells[1]} |", flush=True)
+    print("\nload average after: " + ", ".join(f"{v:.1f}" for v in os.getloadavg()))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--speed-frames", type=int, default=5)
     parser.add_argument("--skip-speed", action="store_true")
     parser.add_argument("--skip-accuracy", action="store_true")
+    parser.add_argument("--aerial-variants", action="store_true",
+                        help="also time person-aerial with other slice sizes (onnxruntime)")
     args = parser.parse_args()
     if not (PEOPLE / "truth.jsonl").is_file():
         sys.exit(f"skipped: {PEOPLE} is absent (the real photos with person boxes)")
@@ -208,6 +244,8 @@ def main() -> None:
     if not args.skip_speed:
         photo = images[next(t.file for t in truth if t.view == "aerial")]
         speed(names, args.speed_frames, photo)
+        if args.aerial_variants and "person-aerial" in names and onnxruntime_available():
+            aerial_variants(args.speed_frames, photo)
 
 
 if __name__ == "__main__":
