@@ -17,9 +17,15 @@ import numpy as np
 
 from aerovis.detectors.decoders import Candidate
 
-#: People this tall at the network input are found reliably by small detectors; slices sized
-#: from `min_person_px` bring the smallest wanted person to this height.
-TARGET_INPUT_PX = 32
+#: The height, px at the network input, that slices sized from `min_person_px` bring the
+#: smallest wanted person to. YOLOX-Nano, real people shown at known heights at 0.4
+#: (benchmarks/person_size.py): 41 % found at 32 px, 69 % at 40, 84 % at 48, 91 % at 64 for
+#: upright pedestrians; drone-view people level off near 30 % at any height. Larger targets
+#: also make more false persons of small blobs on real drone frames, so person-aerial's rule
+#: (best drone recall at precision >= 0.8 with no false person on the pictures without people,
+#: benchmarks/person_slicing.py) picks 32; 48 finds more small upright people
+#: (benchmarks/README.md) where a few false alarms are acceptable.
+PERSON_INPUT_PX = 32
 #: A box within this many pixels of an interior slice edge counts as cut by it.
 CUT_MARGIN_PX = 3.0
 
@@ -79,9 +85,11 @@ def grid_slices(width: int, height: int, cols: int, rows: int, overlap: float) -
     return rects
 
 
-def side_for_person(min_person_px: int, input_size: tuple[int, int]) -> int:
-    """The slice side that brings a `min_person_px` person to TARGET_INPUT_PX at the input."""
-    return max(32, round(min_person_px * min(input_size) / TARGET_INPUT_PX))
+def side_for_person(min_person_px: int, input_size: tuple[int, int],
+                    person_input_px: int = PERSON_INPUT_PX) -> int:
+    """The slice side that brings a `min_person_px` person to `person_input_px` at the input
+    (the slice is resized to the input's shorter side)."""
+    return max(32, round(min_person_px * min(input_size) / person_input_px))
 
 
 def is_cut(box: tuple[float, float, float, float], rect: Rect) -> bool:
