@@ -385,8 +385,10 @@ def obstacle_coverage(p: Projection, roi: tuple[int, int, int, int]) -> np.ndarr
     return small.astype(np.float32) / 255.0
 
 
-def obstacle_texture(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
-    """Saturated red with a light gradient and mild noise, float BGR.
+def obstacle_texture(
+    rng: np.random.Generator, shape: tuple[int, int], hsv: Triple = RED_HSV
+) -> np.ndarray:
+    """Saturated red (or `hsv`) with a light gradient and mild noise, float BGR.
 
     Shading is a brightness factor on all channels, so hue and saturation keep
     the base colour's values (H 0, S 215) before rounding.
@@ -397,17 +399,19 @@ def obstacle_texture(rng: np.random.Generator, shape: tuple[int, int]) -> np.nda
     shade += 0.015 * rng.standard_normal((h, w)).astype(np.float32)
     if min(h, w) >= 8:
         shade += 0.03 * value_noise(rng, (h, w), 3, octaves=2)
-    return np.float32(hsv_to_bgr(RED_HSV)) * shade[..., None]
+    return np.float32(hsv_to_bgr(hsv)) * shade[..., None]
 
 
-def draw_obstacle(img: np.ndarray, p: Projection, rng: np.random.Generator) -> None:
-    """Alpha-blend the textured obstacle into img over its bounding box."""
+def draw_obstacle(
+    img: np.ndarray, p: Projection, rng: np.random.Generator, hsv: Triple = RED_HSV
+) -> None:
+    """Alpha-blend the textured obstacle (colour `hsv`) into img over its bounding box."""
     bx, by, bw, bh = pixel_bbox(p)
     roi = (bx - 1, by - 1, bw + 2, bh + 2)
     alpha = obstacle_coverage(p, roi)[..., None]
     x, y, w, h = roi
     patch = img[y : y + h, x : x + w].astype(np.float32)
-    red = obstacle_texture(rng, (h, w))
+    red = obstacle_texture(rng, (h, w), hsv)
     img[y : y + h, x : x + w] = np.clip(patch * (1.0 - alpha) + red * alpha + 0.5, 0, 255)
 
 
