@@ -23,7 +23,7 @@ import json
 import math
 import sys
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -33,7 +33,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import render  # noqa: E402  (samples/ is a folder of scripts, not a package)
+import render  # samples/ is a folder of scripts, not a package
 
 WIDTH, HEIGHT, FPS = render.WIDTH, render.HEIGHT, render.FPS
 FOLDER_NAME = "field"
@@ -86,8 +86,8 @@ CONDITION_BY_NAME = {c.name: c for c in CONDITIONS}
 NEAR_RED = {
     "orange": ((10, 16), (185, 240), (200, 250)),
     "pink": ((163, 175), (45, 105), (215, 250)),
-    "skin": ((6, 13), (70, 130), (150, 225)),
-    "brick": ((4, 9), (110, 160), (100, 150)),
+    "skin": ((7, 13), (70, 130), (150, 225)),
+    "brick": ((5, 10), (110, 170), (100, 150)),
     "brown-wood": ((8, 15), (110, 170), (70, 130)),
 }
 OTHER = {
@@ -327,11 +327,16 @@ def _patch_texture(rng: np.random.Generator, family: str, shape: tuple[int, int]
 
 
 def draw_patches(img: np.ndarray, patches: Sequence[Patch], rng: np.random.Generator,
-                 shake: tuple[float, float]) -> None:
-    """Draw every clutter item, textured and anti-aliased, shifted by the camera shake."""
+                 offset: tuple[float, float]) -> None:
+    """Draw every clutter item, textured and anti-aliased, shifted by `offset` (px)."""
+    height, width = img.shape[:2]
     for index, patch in enumerate(patches):
-        mask = np.zeros(img.shape[:2], np.uint8)
-        centre = np.array(patch.centre) + np.array(shake)
+        x0, y0, x1, y1 = (int(v) for v in patch.extent())
+        x0, y0 = max(0, x0 + int(offset[0]) - 2), max(0, y0 + int(offset[1]) - 2)
+        x1 = min(width, x1 + int(offset[0]) + 3)
+        y1 = min(height, y1 + int(offset[1]) + 3)
+        mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
+        centre = np.array(patch.centre) + np.array(offset) - (x0, y0)
         if patch.kind == "disc":
             cx, cy = render._fixed(centre)
             radius = round(patch.size[0] / 2.0 * (1 << render.SHIFT))
@@ -340,26 +345,20 @@ def draw_patches(img: np.ndarray, patches: Sequence[Patch], rng: np.random.Gener
             clutter = render.Clutter(patch.kind, patch.hsv, patch.centre, patch.size)
             poly = render._clutter_polygon(clutter, centre, patch.angle_deg)
             cv2.fillPoly(mask, [render._fixed(poly)], 255, cv2.LINE_AA, render.SHIFT)
-        x0, y0, x1, y1 = (int(v) for v in patch.extent())
-        x0, y0 = max(0, x0 - 2), max(0, y0 - 2)
-        x1, y1 = min(WIDTH, x1 + 3), min(HEIGHT, y1 + 3)
-        alpha = mask[y0:y1, x0:x1, None].astype(np.float32) / 255.0
+        alpha = mask[..., None].astype(np.float32) / 255.0
         texture_rng = np.random.default_rng([int(rng.integers(1 << 30)), index])
-        tex = _patch_texture(texture_rng, patch.family, (y1 - y0, x1 - x0))
+        tex = _patch_texture(texture_rng, patch.family, mask.shape)
         colour = np.float32(render.hsv_to_bgr(patch.hsv)) * tex[..., None]
         region = img[y0:y1, x0:x1].astype(np.float32)
         img[y0:y1, x0:x1] = np.clip(region * (1 - alpha) + colour * alpha + 0.5, 0, 255)
 
 
-_TO_LINEAR = ((np.arange(256, dtype=np.float32) / 255.0) ** 2.2).astype(np.float32)
-_LINEAR_LEVELS = 4096
-_TO_SRGB = np.clip(np.round(255.0 * np.linspace(0.0, 1.0, _LINEAR_LEVELS) ** (1 / 2.2)),
-                   0, 255).astype(np.uint8)
+_TO_LINEAR = ((np.arange(256, dtype=np.float32) / 255.0) ** 2.2).reshape(1, 256)
 
 
 def _motion_kernel(length_px: float, angle_deg: float) -> np.ndarray:
     """A normalised line of the given length and direction."""
-    size = int(math.ceil(length_px)) | 1
+    size = math.ceil(length_px) | 1
     kernel = np.zeros((size, size), np.float32)
     c = size // 2
     dx, dy = math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg))
@@ -376,20 +375,22 @@ def apply_camera(img: np.ndarray, light: Light, frame: int, rng: np.random.Gener
         length = _uniform(rng, light.blur_px)
         img = cv2.filter2D(img, -1, _motion_kernel(length, _uniform(rng, (0.0, 180.0))),
                            borderType=cv2.BORDER_REFLECT)
-    linear = _TO_LINEAR[img]
+    linear = cv2.LUT(img, _TO_LINEAR)
     exposure = light.exposure
     if light.drift:
         swing = math.sin(2 * math.pi * frame / light.drift_period_frames + light.drift_phase)
         exposure *= 2.0 ** (light.drift * swing / 2.0)
-    linear = linear * (light.gains_bgr * exposure)
+    linear = cv2.multiply(linear, (*(light.gains_bgr * exposure).tolist(), 0.0))
     if light.haze:
-        linear = linear * (1.0 - light.haze) + light.airlight_bgr * light.haze * exposure
+        air = light.airlight_bgr * light.haze * exposure
+        linear = cv2.addWeighted(linear, 1.0 - light.haze, linear, 0.0, 0.0)
+        linear = cv2.add(linear, (*air.tolist(), 0.0))
     if light.noise:
         # Shot noise grows with the square root of the signal; read noise is a floor.
-        sigma = light.noise * np.sqrt(0.0004 * linear + 0.00002)
-        linear = linear + sigma * rng.standard_normal(linear.shape, np.float32)
-    levels = np.clip(linear * (_LINEAR_LEVELS - 1) + 0.5, 0, _LINEAR_LEVELS - 1)
-    return _TO_SRGB[levels.astype(np.int32)]
+        sigma = cv2.sqrt(linear * 0.0004 + 0.00002) * light.noise
+        linear += sigma * rng.standard_normal(linear.shape, np.float32)
+    np.clip(linear, 0.0, 1.0, out=linear)
+    return cv2.convertScaleAbs(cv2.pow(linear, 1.0 / 2.2), alpha=255.0)
 
 
 def render_frames(condition: Condition, seed: int, frames: int,
@@ -400,7 +401,8 @@ def render_frames(condition: Condition, seed: int, frames: int,
     background = make_background(rng, str(rng.choice(sorted(BACKGROUNDS))))
     patches = place_clutter(rng, plans)
     light = draw_light(rng, condition)
-    patch_seed = int(rng.integers(1 << 30))
+    # Clutter is part of the scene: drawn once, it moves with the background's shake.
+    draw_patches(background, patches, rng, (render.PAD, render.PAD))
 
     def frames_() -> Iterator[tuple[np.ndarray, FieldPlan]]:
         for i, plan in enumerate(plans):
@@ -408,7 +410,6 @@ def render_frames(condition: Condition, seed: int, frames: int,
             shift = np.float32([[1, 0, render.PAD - dx], [0, 1, render.PAD - dy]])
             img = cv2.warpAffine(background, shift, (WIDTH, HEIGHT),
                                  flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
-            draw_patches(img, patches, np.random.default_rng(patch_seed), plan.shake)
             if plan.projection is not None:
                 render.draw_obstacle(img, plan.projection,
                                      np.random.default_rng([seed, 2, i]), plan.paint_hsv)
@@ -417,11 +418,14 @@ def render_frames(condition: Condition, seed: int, frames: int,
     return light, frames_()
 
 
-def render_condition(path: Path, condition: Condition, seed: int, frames: int) -> list[Row]:
-    """Encode one condition's clip to path and return its truth rows (one a frame)."""
+def render_condition(path: Path, condition: Condition, seed: int, frames: int,
+                     preset: str = "medium") -> list[Row]:
+    """Encode one condition's clip to path and return its truth rows (one a frame).
+
+    `preset` is libx264's speed preset; the benchmark renders with a faster one."""
     light, pictures = render_frames(condition, seed, frames)
     path.parent.mkdir(parents=True, exist_ok=True)
-    options = {"preset": "medium", "crf": str(light.crf), "threads": "1"}
+    options = {"preset": preset, "crf": str(light.crf), "threads": "1"}
     rows: list[Row] = []
     with av.open(str(path), mode="w", format="mp4") as container:
         stream = container.add_stream("libx264", rate=FPS, options=options)
@@ -450,11 +454,6 @@ def render_field(folder: Path, seed: int = SHIPPED_SEED, frames: int = SHIPPED_F
         rows += render_condition(folder / f"{condition.name}.mp4", condition, seed, frames)
     render.write_jsonl(folder / TRUTH_NAME, rows)
     return rows
-
-
-def with_frames(condition: Condition, **changes: Any) -> Condition:
-    """A copy of a condition with some fields changed (for experiments)."""
-    return replace(condition, **changes)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,7 +9,9 @@ from aerovis.stages import (
     edges,
     emit,
     filters,
+    hysteresis,
     intensity,
+    light,
     metric,
     morphology,
     polygon,
@@ -19,5 +21,6 @@ from aerovis.stages.base import REGISTRY, FrameContext, Stage
 
 __all__ = [
     "REGISTRY", "FrameContext", "Stage", "circle", "classify", "color", "contours", "detect",
-    "edges", "emit", "filters", "intensity", "metric", "morphology", "polygon", "undistort",
+    "edges", "emit", "filters", "hysteresis", "intensity", "light", "metric", "morphology",
+    "polygon", "undistort",
 ]

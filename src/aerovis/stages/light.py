@@ -1,0 +1,127 @@
+"""`normalize_light`: undo the frame's colour cast, haze and exposure before colour masks.
+
+Inputs: image. Outputs: image (a corrected copy; the decoded frame is left untouched).
+A fixed hue band is only as good as the light: a blue cast pulls red towards magenta, warm
+tungsten light pushes orange and skin into red, haze washes saturation out and a dark frame
+leaves too little of it to threshold. This stage estimates, per frame and from a sparse
+sample of pixels, a black point per channel (haze and flare lift every channel), the
+illuminant (white balance) and the exposure, and applies all three as one lookup table:
+
+All three act on linear light (the sRGB curve undone), where haze adds and light multiplies:
+- black point: a low percentile of each channel, capped at `max_black_share` of its white;
+- illuminant: the mean of the pixels that look neutral (`gray_pixels`: linear saturation
+  below `gray_saturation`, so a green lawn or a red wall does not tint the estimate; the
+  mean of all pixels when fewer than 5 % look neutral, as under a strong cast), or the mean
+  of all pixels (`gray_world`), or none;
+- exposure: a gain that brings a high percentile of the brightest channel to `white_level`,
+  at most `max_gain`.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import cv2
+import numpy as np
+from pydantic import Field
+
+from aerovis.stages.base import FrameContext, Params, Stage, register
+
+#: Fewer neutral pixels than this share of the sample: fall back to the gray-world estimate.
+MIN_GRAY_SHARE = 0.05
+
+
+class NormalizeLightParams(Params):
+    balance: Literal["gray_pixels", "gray_world", "none"] = Field(
+        "gray_pixels", description="how the illuminant is estimated (see the stage's text)"
+    )
+    black_percentile: float = Field(
+        0.5, ge=0, le=20, description="percentile of each channel taken as black (0: off), %"
+    )
+    max_black_share: float = Field(
+        0.8, ge=0, lt=1, description="black point at most this share of the channel's white"
+    )
+    white_percentile: float = Field(
+        99.0, gt=50, le=100, description="percentile of the brightest channel taken as white, %"
+    )
+    white_level: int = Field(235, ge=64, le=255, description="level the white is brought to")
+    max_gain: float = Field(8.0, ge=1, le=64, description="largest brightness gain, ratio")
+    max_channel_gain: float = Field(
+        3.0, ge=1, le=16, description="largest white-balance gain of one channel, ratio"
+    )
+    gray_saturation: float = Field(
+        0.35, gt=0, le=1, description="pixels below this linear saturation count as neutral"
+    )
+    sample_step_px: int = Field(
+        4, ge=1, le=64, description="estimate from every n-th pixel of every n-th row, px"
+    )
+
+
+def _illuminant(sample: np.ndarray, balance: str, gray_saturation: float) -> np.ndarray:
+    """Mean colour of the light (B, G, R), from black-corrected sample pixels."""
+    mean = sample.mean(axis=0) + 1e-6
+    if balance != "gray_pixels":
+        return mean
+    # Pixels the camera itself shows as nearly neutral come first: a lawn or a sky would tint
+    # a gray-world estimate. Under a strong cast there are none, and gray world it is.
+    top = sample.max(axis=1)
+    saturation = (top - sample.min(axis=1)) / np.maximum(top, 1e-6)
+    neutral = (saturation < gray_saturation) & (top > 0.003)
+    if neutral.mean() < MIN_GRAY_SHARE:
+        return mean
+    return sample[neutral].mean(axis=0) + 1e-6
+
+
+def _to_linear(levels: np.ndarray) -> np.ndarray:
+    """8-bit sRGB code values to linear light in 0..1 (the sRGB transfer curve)."""
+    x = levels / 255.0
+    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4)
+
+
+def _to_srgb(linear: np.ndarray) -> np.ndarray:
+    """Linear light in 0..1 to 8-bit sRGB code values (float)."""
+    x = np.clip(linear, 0.0, 1.0)
+    return 255.0 * np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)
+
+
+_LINEAR = _to_linear(np.arange(256, dtype=np.float64)).astype(np.float32)
+
+
+def light_table(image: np.ndarray, p: NormalizeLightParams) -> np.ndarray:
+    """The (1, 256, 3) lookup table that corrects this frame.
+
+    Haze adds light and a cast or an exposure multiplies it, in linear light, not in the
+    camera's gamma-encoded values: subtracting a black point from code values would make
+    every dark brown redder. So the sample is linearised, corrected there, and encoded back.
+    """
+    step = p.sample_step_px
+    sample = _LINEAR[image[::step, ::step].reshape(-1, 3)]
+    white_raw = np.percentile(sample, p.white_percentile, axis=0).astype(np.float32)
+    if p.black_percentile > 0:
+        black = np.percentile(sample, p.black_percentile, axis=0).astype(np.float32)
+        black = np.minimum(black, p.max_black_share * white_raw)
+    else:
+        black = np.zeros(3, np.float32)
+    lifted = np.maximum(sample - black, 0.0)
+    if p.balance == "none":
+        gains = np.ones(3, np.float32)
+    else:
+        light = _illuminant(lifted, p.balance, p.gray_saturation)
+        gains = np.clip(light.mean() / light, 1.0 / p.max_channel_gain, p.max_channel_gain)
+    brightest = (lifted * gains).max(axis=1)
+    white = max(float(np.percentile(brightest, p.white_percentile)), 1e-4)
+    gain = min(float(_LINEAR[p.white_level]) / white, p.max_gain)
+    table = _to_srgb((_LINEAR[:, None] - black[None, :]) * (gains * gain)[None, :])
+    return np.clip(table + 0.5, 0, 255).astype(np.uint8).reshape(1, 256, 3)
+
+
+@register
+class NormalizeLight(Stage):
+    name = "normalize_light"
+    summary = "Per-frame black point, white balance and exposure, applied as one lookup table."
+    Params = NormalizeLightParams
+    reads = ("image",)
+    writes = ("image",)
+
+    def process(self, ctx: FrameContext) -> None:
+        ctx.image = cv2.LUT(ctx.image, light_table(ctx.image, self.params))

@@ -1,0 +1,159 @@
+"""The stages of the robust `red-obstacle` default, on synthetic frames with known light."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from aerovis.frame import Blob, Frame
+from aerovis.stages.base import FrameContext, StageSetup
+from aerovis.stages.circle import EnclosingCircle, EnclosingCircleParams
+from aerovis.stages.contours import blob_from_contour
+from aerovis.stages.hysteresis import HsvHysteresis, HsvHysteresisParams, grow_regions
+from aerovis.stages.light import NormalizeLight, NormalizeLightParams
+
+SETUP = StageSetup(base_dir=Path("."))
+RED_BGR = (40, 40, 200)
+
+
+def _ctx(image: np.ndarray) -> FrameContext:
+    return FrameContext(frame=Frame("test", 0, None, image), image=image)
+
+
+def _scene() -> np.ndarray:
+    """Gray wall with gray cards from dark to white, a red and a green card (sRGB)."""
+    rng = np.random.default_rng(3)
+    img = np.full((180, 320, 3), 128, np.uint8)
+    img += rng.integers(0, 6, img.shape, dtype=np.uint8)
+    for i, level in enumerate((20, 60, 110, 170, 230)):
+        img[10:50, 10 + 60 * i: 60 + 60 * i] = level
+    img[80:140, 40:120] = RED_BGR
+    img[80:140, 200:280] = (60, 160, 60)
+    return img
+
+
+def _in_linear(img: np.ndarray, gains_bgr: tuple[float, float, float], haze: float = 0.0,
+               airlight: float = 0.8) -> np.ndarray:
+    """Apply a cast, an exposure (the gains) and haze in linear light, as a camera sees them."""
+    linear = (img.astype(np.float64) / 255.0) ** 2.2 * np.array(gains_bgr)
+    linear = linear * (1 - haze) + airlight * haze
+    return np.clip(255.0 * np.clip(linear, 0, 1) ** (1 / 2.2) + 0.5, 0, 255).astype(np.uint8)
+
+
+def _normalized(img: np.ndarray, **params: object) -> np.ndarray:
+    ctx = _ctx(img)
+    NormalizeLight(NormalizeLightParams(**params), SETUP).process(ctx)
+    assert ctx.image is not img and ctx.frame.image is img  # the decoded frame is untouched
+    return ctx.image
+
+
+def _hue_sat(bgr: np.ndarray) -> tuple[float, float]:
+    h, s, _ = cv2.cvtColor(np.uint8([[bgr]]), cv2.COLOR_BGR2HSV)[0, 0]
+    return (float(h) if h < 90 else float(h) - 180.0), float(s)
+
+
+@pytest.mark.parametrize("gains", [(1.6, 1.05, 0.6), (0.4, 0.8, 1.3)], ids=["blue", "tungsten"])
+def test_a_colour_cast_is_undone(gains: tuple[float, float, float]) -> None:
+    cast = _in_linear(_scene(), gains)
+    wall = cast[160:175, 10:300].reshape(-1, 3).mean(axis=0)
+    assert wall.max() - wall.min() > 40  # the cast is strong
+    fixed = _normalized(cast)
+    wall = fixed[160:175, 10:300].reshape(-1, 3).mean(axis=0)
+    assert wall.max() - wall.min() < 16  # gray world over the cards leaves a trace
+    hue, sat = _hue_sat(fixed[110, 80])
+    assert abs(hue) <= 3 and sat > 170
+
+
+def test_haze_is_lifted_and_saturation_comes_back() -> None:
+    hazy = _in_linear(_scene(), (1.0, 1.0, 1.0), haze=0.6)
+    assert _hue_sat(hazy[110, 80])[1] < 100
+    hue, sat = _hue_sat(_normalized(hazy)[110, 80])
+    assert abs(hue) <= 3 and sat > 160
+
+
+def test_a_dark_frame_is_brightened_within_the_gain_limit() -> None:
+    dark = _in_linear(_scene(), (1 / 6,) * 3)
+    fixed = _normalized(dark)
+    assert fixed[10:50, 250:300].mean() > 200  # the white card is white again
+    capped = _normalized(dark, max_gain=2.0)
+    assert capped[10:50, 250:300].mean() < 170
+    assert abs(_hue_sat(fixed[110, 80])[0]) <= 3
+
+
+def test_balance_none_keeps_the_cast() -> None:
+    cast = _in_linear(_scene(), (1.6, 1.05, 0.6))
+    kept = _normalized(cast, balance="none", black_percentile=0.0)
+    wall = kept[160:175, 10:300].reshape(-1, 3).mean(axis=0)
+    assert wall[0] - wall[2] > 40
+
+
+def test_normalize_light_params_are_checked() -> None:
+    with pytest.raises(ValidationError):
+        NormalizeLightParams(white_percentile=40.0)
+    with pytest.raises(ValidationError):
+        NormalizeLightParams(max_gain=0.5)
+    with pytest.raises(ValidationError):
+        NormalizeLightParams(balance="retinex")
+
+
+def test_hysteresis_grows_from_strong_into_connected_weak_pixels() -> None:
+    strong = np.zeros((40, 80), np.uint8)
+    weak = np.zeros_like(strong)
+    weak[5:25, 5:25] = 255
+    strong[10:20, 10:20] = 255  # a strong core in a weak ring: kept whole
+    weak[5:25, 40:60] = 255
+    strong[6, 41] = 255  # one strong pixel in a weak patch: dropped by the share rule
+    weak[30:38, 60:78] = 255  # weak only: dropped
+    mask = grow_regions(strong, weak, min_strong_px=1, min_strong_share=0.2)
+    assert mask[5:25, 5:25].min() == 255
+    assert mask[:, 35:].max() == 0
+    loose = grow_regions(strong, weak, min_strong_px=1)
+    assert loose[5:25, 40:60].min() == 255 and loose[30:38, 60:78].max() == 0
+    assert grow_regions(np.zeros_like(strong), weak, 1).max() == 0
+
+
+def test_hsv_hysteresis_keeps_a_shaded_red_edge_and_refuses_orange() -> None:
+    img = np.full((60, 120, 3), 128, np.uint8)
+    cv2.circle(img, (30, 30), 14, (50, 60, 160), -1)  # shaded rim: weak red
+    cv2.circle(img, (30, 30), 9, RED_BGR, -1)  # lit core: strong red
+    cv2.rectangle(img, (70, 15), (110, 45), (30, 110, 230), -1)  # orange, hue 13
+    params = HsvHysteresisParams(strong=[[[175, 150, 60], [3, 255, 255]]],
+                                 weak=[[[170, 80, 35], [15, 255, 255]]], min_strong_px=4)
+    ctx = _ctx(img)
+    HsvHysteresis(params, SETUP).process(ctx)
+    assert ctx.hsv is not None and ctx.mask is not None
+    assert ctx.mask[30, 30] == 255 and ctx.mask[30, 17] == 255  # the rim is in
+    assert ctx.mask[:, 65:].max() == 0  # orange has no strong pixel
+
+
+def test_hsv_hysteresis_params_refuse_bad_ranges() -> None:
+    with pytest.raises(ValidationError):
+        HsvHysteresisParams(strong=[[[0, 300, 0], [5, 255, 255]]],
+                            weak=[[[0, 0, 0], [9, 255, 255]]])
+    with pytest.raises(ValidationError):
+        HsvHysteresisParams(strong=[[[0, 100, 0], [5, 255, 255]]], weak=[])
+    with pytest.raises(ValidationError):
+        HsvHysteresisParams(strong=[[[0, 100, 0], [5, 255, 255]]],
+                            weak=[[[0, 0, 0], [9, 255, 255]]], min_strong_share=1.5)
+
+
+def _disc_blob(radius: int, size: tuple[int, int]) -> Blob:
+    mask = np.zeros(size, np.uint8)
+    cv2.circle(mask, (size[1] // 2, size[0] // 2), radius, 255, -1)
+    (contour,), _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    return blob_from_contour(contour)
+
+
+def test_the_size_rule_follows_the_frame_width() -> None:
+    stage = EnclosingCircle(EnclosingCircleParams(min_radius_of_width=0.005), SETUP)
+    for width, radius, kept in ((1280, 5, False), (1280, 8, True), (640, 5, True)):
+        ctx = _ctx(np.zeros((width * 9 // 16, width, 3), np.uint8))
+        ctx.contours = [_disc_blob(radius, ctx.image.shape[:2])]
+        stage.process(ctx)
+        assert bool(ctx.contours) is kept, (width, radius)
+    with pytest.raises(ValidationError):
+        EnclosingCircleParams(min_radius_of_width=0.0)
