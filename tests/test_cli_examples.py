@@ -24,7 +24,9 @@ def test_gate_passes_on_the_golden_output() -> None:
 def test_gate_fails_when_a_pipeline_change_alters_detections(tmp_path: Path) -> None:
     changed = tmp_path / "stricter.yaml"
     text = (REPO / "pipelines" / "red-obstacle.yaml").read_text()
-    changed.write_text(text.replace("min_radius_px: 10", "min_radius_px: 30"))
+    stricter = text.replace("min_radius_of_width: 0.0025", "min_radius_of_width: 0.02")
+    assert stricter != text
+    changed.write_text(stricter)
     result = _gate("samples/red-obstacle.mp4", "samples/golden/red-obstacle.jsonl", changed)
     assert result.returncode == 1
     assert "frame records differ" in result.stderr
