@@ -12,10 +12,11 @@ description: Default red-obstacle detector, robust to colour casts, haze, exposu
 stages:
   - normalize_light: {}
   - hsv_hysteresis:
-      strong: [[[168, 170, 110], [3, 255, 255]]]
-      weak: [[[165, 100, 40], [9, 255, 255]]]
+      strong: [[[168, 170, 110], [2, 255, 255]]]
+      weak: [[[165, 100, 40], [7, 255, 255]]]
       min_strong_px: 4
       min_strong_share: 0.4
+      max_grow_px: 4
   - contours: {retrieval: external, keep: largest}
   - enclosing_circle: {min_radius_of_width: 0.0025, center: centroid}
   - emit: {label: obstacle}

@@ -7,7 +7,9 @@ a pixel inside the `strong` ranges starts a region, and the region takes every c
 pixel inside the looser `weak` ranges (Canny's hysteresis, on colour). A region with fewer
 than `min_strong_px` strong pixels, or whose strong pixels are less than `min_strong_share`
 of it, is dropped: a patch of brick, wood or skin with a few noisy red pixels is mostly weak,
-an obstacle mostly strong, at any distance.
+an obstacle mostly strong, at any distance. `max_grow_px` bounds how far a region grows
+from its strong pixels: a blurred or shaded edge is a few pixels wide, and an obstacle on a
+brown floor must not take the floor in.
 """
 
 from __future__ import annotations
@@ -34,6 +36,11 @@ class HsvHysteresisParams(Params):
     min_strong_px: int = Field(
         1, ge=1, description="a region needs at least this many strong pixels, px"
     )
+    max_grow_px: int | None = Field(
+        None, ge=1, le=64,
+        description="weak pixels join only within this distance of a strong one, px "
+        "(null: no limit)",
+    )
     min_strong_share: float = Field(
         0.0, ge=0, le=1, description="a region needs at least this share of strong pixels"
     )
@@ -48,11 +55,16 @@ def ranges_mask(hsv: np.ndarray, spans: list[Span]) -> np.ndarray:
 
 
 def grow_regions(strong: np.ndarray, weak: np.ndarray, min_strong_px: int,
-                 min_strong_share: float = 0.0) -> np.ndarray:
+                 min_strong_share: float = 0.0, max_grow_px: int | None = None) -> np.ndarray:
     """The 8-connected regions of `weak | strong` holding at least `min_strong_px` strong
-    pixels and at least `min_strong_share` of strong pixels."""
+    pixels and at least `min_strong_share` of strong pixels; with `max_grow_px`, only weak
+    pixels that close to a strong one count."""
     if not cv2.countNonZero(strong):
         return np.zeros_like(strong)
+    if max_grow_px is not None:
+        size = 2 * max_grow_px + 1
+        reach = cv2.dilate(strong, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size)))
+        weak = cv2.bitwise_and(weak, reach)
     count, labels, stats, _ = cv2.connectedComponentsWithStats(
         cv2.bitwise_or(weak, strong), connectivity=8)
     strong_per_label = np.bincount(labels[strong > 0], minlength=count)
@@ -83,4 +95,5 @@ class HsvHysteresis(Stage):
         strong = ranges_mask(ctx.hsv, self._strong)
         weak = ranges_mask(ctx.hsv, self._weak)
         p: HsvHysteresisParams = self.params
-        ctx.mask = grow_regions(strong, weak, p.min_strong_px, p.min_strong_share)
+        ctx.mask = grow_regions(strong, weak, p.min_strong_px, p.min_strong_share,
+                                p.max_grow_px)

@@ -8,7 +8,8 @@ sample of pixels, a black point per channel (haze and flare lift every channel),
 illuminant (white balance) and the exposure, and applies all three as one lookup table:
 
 All three act on linear light (the sRGB curve undone), where haze adds and light multiplies:
-- black point: a low percentile of each channel, capped at `max_black_share` of its white;
+- black point: a low percentile of each pixel's darkest channel (haze lifts all channels),
+  capped at `max_black_share` of the white;
 - illuminant: the mean of the pixels that look neutral (`gray_pixels`: linear saturation
   below `gray_saturation`, so a green lawn or a red wall does not tint the estimate; the
   mean of all pixels when fewer than 5 % look neutral, as under a strong cast), or the mean
@@ -29,6 +30,8 @@ from aerovis.stages.base import FrameContext, Params, Stage, register
 
 #: Fewer neutral pixels than this share of the sample: fall back to the gray-world estimate.
 MIN_GRAY_SHARE = 0.05
+#: A pixel with a channel at or above this code value is clipped.
+CLIPPED_LEVEL = 250
 
 
 class NormalizeLightParams(Params):
@@ -36,10 +39,11 @@ class NormalizeLightParams(Params):
         "gray_pixels", description="how the illuminant is estimated (see the stage's text)"
     )
     black_percentile: float = Field(
-        0.5, ge=0, le=20, description="percentile of each channel taken as black (0: off), %"
+        0.5, ge=0, le=20,
+        description="percentile of the pixels' darkest channel taken as black (0: off), %"
     )
     max_black_share: float = Field(
-        0.8, ge=0, lt=1, description="black point at most this share of the channel's white"
+        0.8, ge=0, lt=1, description="black point at most this share of the white"
     )
     white_percentile: float = Field(
         99.0, gt=50, le=100, description="percentile of the brightest channel taken as white, %"
@@ -50,26 +54,31 @@ class NormalizeLightParams(Params):
         3.0, ge=1, le=16, description="largest white-balance gain of one channel, ratio"
     )
     gray_saturation: float = Field(
-        0.35, gt=0, le=1, description="pixels below this linear saturation count as neutral"
+        0.25, gt=0, le=1, description="pixels below this linear saturation count as neutral"
     )
     sample_step_px: int = Field(
         4, ge=1, le=64, description="estimate from every n-th pixel of every n-th row, px"
     )
 
 
-def _illuminant(sample: np.ndarray, balance: str, gray_saturation: float) -> np.ndarray:
-    """Mean colour of the light (B, G, R), from black-corrected sample pixels."""
-    mean = sample.mean(axis=0) + 1e-6
+def _illuminant(sample: np.ndarray, usable: np.ndarray, balance: str,
+                gray_saturation: float) -> np.ndarray:
+    """Mean colour of the light (B, G, R), from black-corrected linear sample pixels.
+
+    `usable` marks the pixels with no clipped channel: a clipped pixel says nothing about
+    the light's colour."""
+    pixels = sample[usable] if usable.mean() >= MIN_GRAY_SHARE else sample
+    mean = pixels.mean(axis=0) + 1e-6
     if balance != "gray_pixels":
         return mean
     # Pixels the camera itself shows as nearly neutral come first: a lawn or a sky would tint
     # a gray-world estimate. Under a strong cast there are none, and gray world it is.
-    top = sample.max(axis=1)
-    saturation = (top - sample.min(axis=1)) / np.maximum(top, 1e-6)
+    top = pixels.max(axis=1)
+    saturation = (top - pixels.min(axis=1)) / np.maximum(top, 1e-6)
     neutral = (saturation < gray_saturation) & (top > 0.003)
     if neutral.mean() < MIN_GRAY_SHARE:
         return mean
-    return sample[neutral].mean(axis=0) + 1e-6
+    return pixels[neutral].mean(axis=0) + 1e-6
 
 
 def _to_linear(levels: np.ndarray) -> np.ndarray:
@@ -95,23 +104,27 @@ def light_table(image: np.ndarray, p: NormalizeLightParams) -> np.ndarray:
     every dark brown redder. So the sample is linearised, corrected there, and encoded back.
     """
     step = p.sample_step_px
-    sample = _LINEAR[image[::step, ::step].reshape(-1, 3)]
-    white_raw = np.percentile(sample, p.white_percentile, axis=0).astype(np.float32)
+    codes = image[::step, ::step].reshape(-1, 3)
+    sample = _LINEAR[codes]
+    black = 0.0
     if p.black_percentile > 0:
-        black = np.percentile(sample, p.black_percentile, axis=0).astype(np.float32)
-        black = np.minimum(black, p.max_black_share * white_raw)
-    else:
-        black = np.zeros(3, np.float32)
+        # One level for all channels, from the darkest channel of each pixel (haze lifts every
+        # channel by the airlight; per-channel minima would come from different objects and
+        # tint the result); the airlight's colour is left to the white balance.
+        white_raw = float(np.percentile(sample, p.white_percentile, axis=0).min())
+        darkest = float(np.percentile(sample.min(axis=1), p.black_percentile))
+        black = min(darkest, p.max_black_share * white_raw)
     lifted = np.maximum(sample - black, 0.0)
     if p.balance == "none":
         gains = np.ones(3, np.float32)
     else:
-        light = _illuminant(lifted, p.balance, p.gray_saturation)
+        usable = codes.max(axis=1) < CLIPPED_LEVEL
+        light = _illuminant(lifted, usable, p.balance, p.gray_saturation)
         gains = np.clip(light.mean() / light, 1.0 / p.max_channel_gain, p.max_channel_gain)
     brightest = (lifted * gains).max(axis=1)
     white = max(float(np.percentile(brightest, p.white_percentile)), 1e-4)
     gain = min(float(_LINEAR[p.white_level]) / white, p.max_gain)
-    table = _to_srgb((_LINEAR[:, None] - black[None, :]) * (gains * gain)[None, :])
+    table = _to_srgb((_LINEAR[:, None] - black) * (gains * gain)[None, :])
     return np.clip(table + 0.5, 0, 255).astype(np.uint8).reshape(1, 256, 3)
 
 

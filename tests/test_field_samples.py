@@ -1,0 +1,77 @@
+"""The shipped field clips (samples/field): their truth, their re-rendering, and what the
+red-obstacle pipelines make of them."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from conftest import SAMPLES, load_sample_script, read_jsonl
+from media_compare import assert_detections_close, assert_values_close
+
+FIELD = SAMPLES / "field"
+TRUTH = FIELD / "truth.jsonl"
+
+
+def _records(cli, clip: Path, pipeline: str) -> list[dict[str, Any]]:
+    result = cli("detect", clip, "--pipeline", pipeline, "-q")
+    assert result.code == 0, result.stderr
+    return result.records
+
+
+def _score(records: list[dict[str, Any]], truth: list[dict[str, Any]]) -> tuple[int, int, int]:
+    """(hits, frames with the obstacle, false obstacles on frames without)."""
+    hits = present = false = 0
+    for record, row in zip(records, truth, strict=True):
+        if not row["present"]:
+            false += bool(record["detections"])
+            continue
+        present += 1
+        x, y, w, h = row["bbox"]
+        hits += any(x - 2 <= d["center"][0] <= x + w + 1 and y - 2 <= d["center"][1] <= y + h + 1
+                    for d in record["detections"])
+    return hits, present, false
+
+
+def test_every_condition_is_shipped_small_with_truth() -> None:
+    render_field = load_sample_script("render_field")
+    rows = read_jsonl(TRUTH)
+    names = {c.name for c in render_field.CONDITIONS}
+    assert {r["condition"] for r in rows} == names
+    for name in names:
+        frames = [r for r in rows if r["condition"] == name]
+        assert any(r["present"] for r in frames) and any(not r["present"] for r in frames)
+    assert min(r["radius_px"] for r in rows if r["present"]) < 6.0  # far obstacles are small
+    assert sum(p.stat().st_size for p in FIELD.iterdir()) < 3 * 1024 * 1024
+
+
+def test_rendering_a_condition_gives_the_shipped_truth_and_detections(cli, tmp_path: Path) -> None:
+    render_field = load_sample_script("render_field")
+    condition = render_field.CONDITION_BY_NAME["haze"]
+    clip = tmp_path / "haze.mp4"
+    rows = render_field.render_condition(clip, condition, render_field.SHIPPED_SEED,
+                                         render_field.SHIPPED_FRAMES)
+    assert_values_close(rows, [r for r in read_jsonl(TRUTH) if r["condition"] == "haze"])
+    fresh = [{**r, "source": "haze.mp4"} for r in _records(cli, clip, "red-obstacle")]
+    shipped = [{**r, "source": "haze.mp4"} for r in _records(cli, FIELD / "haze.mp4",
+                                                             "red-obstacle")]
+    assert_detections_close(fresh, shipped, max_frames_differing=1)
+
+
+def test_the_default_holds_where_the_paper_pipeline_fails(cli) -> None:
+    truth = read_jsonl(TRUTH)
+    totals = {"red-obstacle": [0, 0, 0], "red-obstacle-paper": [0, 0, 0]}
+    by_condition: dict[str, dict[str, tuple[int, int, int]]] = {}
+    for name in dict.fromkeys(r["condition"] for r in truth):
+        rows = [r for r in truth if r["condition"] == name]
+        for pipeline, total in totals.items():
+            score = _score(_records(cli, FIELD / rows[0]["file"], pipeline), rows)
+            by_condition.setdefault(name, {})[pipeline] = score
+            total[:] = [a + b for a, b in zip(total, score, strict=True)]
+    default, paper = totals["red-obstacle"], totals["red-obstacle-paper"]
+    assert default[0] / default[1] > paper[0] / paper[1] + 0.2, by_condition
+    for name in ("haze", "far"):
+        hits, present, _ = by_condition[name]["red-obstacle"]
+        paper_hits = by_condition[name]["red-obstacle-paper"][0]
+        assert hits >= math.ceil(0.9 * present) and paper_hits <= present // 3, by_condition
