@@ -12,7 +12,7 @@ description: Default red-obstacle detector, robust to colour casts, haze, exposu
 stages:
   - normalize_light: {}
   - hsv_hysteresis:
-      strong: [[[168, 170, 110], [2, 255, 255]]]
+      strong: [[[168, 170, 110], [3, 255, 255]]]
       weak: [[[165, 100, 40], [7, 255, 255]]]
       min_strong_px: 4
       min_strong_share: 0.4

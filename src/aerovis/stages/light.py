@@ -10,10 +10,10 @@ illuminant (white balance) and the exposure, and applies all three as one lookup
 All three act on linear light (the sRGB curve undone), where haze adds and light multiplies:
 - black point: a low percentile of each pixel's darkest channel (haze lifts all channels),
   capped at `max_black_share` of the white;
-- illuminant: the mean of the pixels that look neutral (`gray_pixels`: linear saturation
-  below `gray_saturation`, so a green lawn or a red wall does not tint the estimate; the
-  mean of all pixels when fewer than 5 % look neutral, as under a strong cast), or the mean
-  of all pixels (`gray_world`), or none;
+- illuminant: the mean of the frame's least saturated `gray_share` of unclipped pixels
+  (`gray_pixels`: under a cast they carry the cast, in a scene of lawn and sky they are the
+  sky and the concrete, so the lawn does not tint the estimate as it tints gray world), or
+  the mean of all of them (`gray_world`), or none;
 - exposure: a gain that brings a high percentile of the brightest channel to `white_level`,
   at most `max_gain`.
 """
@@ -28,15 +28,19 @@ from pydantic import Field
 
 from aerovis.stages.base import FrameContext, Params, Stage, register
 
-#: Fewer neutral pixels than this share of the sample: fall back to the gray-world estimate.
-MIN_GRAY_SHARE = 0.05
+#: Fewer usable (unclipped, not black) pixels than this share: estimate from all of them.
+MIN_USABLE_SHARE = 0.05
+#: Linear light below which a pixel is too dark (and noisy) to tell the light's colour.
+DARK_LINEAR = 0.003
 #: A pixel with a channel at or above this code value is clipped.
 CLIPPED_LEVEL = 250
 
 
 class NormalizeLightParams(Params):
     balance: Literal["gray_pixels", "gray_world", "none"] = Field(
-        "gray_pixels", description="how the illuminant is estimated (see the stage's text)"
+        "gray_pixels",
+        description="illuminant from the mean of the frame's least saturated unclipped pixels "
+        "(gray_pixels), of all of them (gray_world), or none",
     )
     black_percentile: float = Field(
         0.5, ge=0, le=20,
@@ -53,8 +57,8 @@ class NormalizeLightParams(Params):
     max_channel_gain: float = Field(
         3.0, ge=1, le=16, description="largest white-balance gain of one channel, ratio"
     )
-    gray_saturation: float = Field(
-        0.25, gt=0, le=1, description="pixels below this linear saturation count as neutral"
+    gray_share: float = Field(
+        0.1, gt=0, le=1, description="the least saturated share of the pixels taken as gray"
     )
     sample_step_px: int = Field(
         4, ge=1, le=64, description="estimate from every n-th pixel of every n-th row, px"
@@ -62,22 +66,20 @@ class NormalizeLightParams(Params):
 
 
 def _illuminant(sample: np.ndarray, usable: np.ndarray, balance: str,
-                gray_saturation: float) -> np.ndarray:
+                gray_share: float) -> np.ndarray:
     """Mean colour of the light (B, G, R), from black-corrected linear sample pixels.
 
-    `usable` marks the pixels with no clipped channel: a clipped pixel says nothing about
-    the light's colour."""
-    pixels = sample[usable] if usable.mean() >= MIN_GRAY_SHARE else sample
-    mean = pixels.mean(axis=0) + 1e-6
+    `usable` marks the pixels with no clipped channel and some light: a clipped or black
+    pixel says nothing about the light's colour."""
+    pixels = sample[usable] if usable.mean() >= MIN_USABLE_SHARE else sample
     if balance != "gray_pixels":
-        return mean
-    # Pixels the camera itself shows as nearly neutral come first: a lawn or a sky would tint
-    # a gray-world estimate. Under a strong cast there are none, and gray world it is.
+        return pixels.mean(axis=0) + 1e-6
+    # The least saturated pixels of the frame stand for its grays: under a cast they carry
+    # the cast's colour; in a scene of lawn and sky they are the sky and the concrete, not
+    # the lawn a gray-world average would be pulled towards.
     top = pixels.max(axis=1)
     saturation = (top - pixels.min(axis=1)) / np.maximum(top, 1e-6)
-    neutral = (saturation < gray_saturation) & (top > 0.003)
-    if neutral.mean() < MIN_GRAY_SHARE:
-        return mean
+    neutral = saturation <= np.percentile(saturation, 100.0 * gray_share)
     return pixels[neutral].mean(axis=0) + 1e-6
 
 
@@ -118,8 +120,8 @@ def light_table(image: np.ndarray, p: NormalizeLightParams) -> np.ndarray:
     if p.balance == "none":
         gains = np.ones(3, np.float32)
     else:
-        usable = codes.max(axis=1) < CLIPPED_LEVEL
-        light = _illuminant(lifted, usable, p.balance, p.gray_saturation)
+        usable = (codes.max(axis=1) < CLIPPED_LEVEL) & (lifted.max(axis=1) > DARK_LINEAR)
+        light = _illuminant(lifted, usable, p.balance, p.gray_share)
         gains = np.clip(light.mean() / light, 1.0 / p.max_channel_gain, p.max_channel_gain)
     brightest = (lifted * gains).max(axis=1)
     white = max(float(np.percentile(brightest, p.white_percentile)), 1e-4)
