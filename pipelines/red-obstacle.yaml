@@ -1,8 +1,10 @@
 # The default pipeline of `aerovis detect`: seed 000's red obstacle, made to hold in the field.
 #   normalize_light   undoes the frame's colour cast, haze and exposure (one lookup table);
 #   hsv_hysteresis    starts regions at clearly red pixels and grows them into reddish
-#                     neighbours, so a shaded or blurred edge stays and orange, skin or brick
-#                     with a few red-looking pixels does not become an obstacle;
+#                     neighbours (at most 4 px), so a shaded or blurred edge stays, and drops
+#                     regions less than 40 % clearly red (brick, wood, skin, pink);
+#   morphology        a 3x3 opening removes one-pixel seams that compression leaves between
+#                     pink and gray;
 #   enclosing_circle  the size rule follows the frame: radius above 0.25 % of the width
 #                     (3.2 px at 1280x720) instead of the seed's fixed 10 px.
 # benchmarks/field_accuracy.py measures it against red-obstacle-paper under field conditions.
@@ -12,11 +14,12 @@ description: Default red-obstacle detector, robust to colour casts, haze, exposu
 stages:
   - normalize_light: {}
   - hsv_hysteresis:
-      strong: [[[168, 170, 110], [3, 255, 255]]]
+      strong: [[[170, 170, 110], [3, 255, 255]]]
       weak: [[[165, 100, 40], [7, 255, 255]]]
       min_strong_px: 4
       min_strong_share: 0.4
       max_grow_px: 4
+  - morphology: {op: open, kernel_px: 3, iterations: 1}
   - contours: {retrieval: external, keep: largest}
   - enclosing_circle: {min_radius_of_width: 0.0025, center: centroid}
   - emit: {label: obstacle}
