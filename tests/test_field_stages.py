@@ -125,7 +125,7 @@ def test_hsv_hysteresis_keeps_a_shaded_red_edge_and_refuses_orange() -> None:
                                  weak=[[[170, 80, 35], [15, 255, 255]]], min_strong_px=4)
     ctx = _ctx(img)
     HsvHysteresis(params, SETUP).process(ctx)
-    assert ctx.hsv is not None and ctx.mask is not None
+    assert ctx.mask is not None
     assert ctx.mask[30, 30] == 255 and ctx.mask[30, 17] == 255  # the rim is in
     assert ctx.mask[:, 65:].max() == 0  # orange has no strong pixel
 
@@ -157,3 +157,19 @@ def test_the_size_rule_follows_the_frame_width() -> None:
         assert bool(ctx.contours) is kept, (width, radius)
     with pytest.raises(ValidationError):
         EnclosingCircleParams(min_radius_of_width=0.0)
+
+
+def test_the_swapped_hue_mask_equals_hsv_ranges_on_the_plain_hue() -> None:
+    rng = np.random.default_rng(5)
+    hsv = np.stack([rng.integers(0, 180, (64, 96)), rng.integers(0, 256, (64, 96)),
+                    rng.integers(0, 256, (64, 96))], axis=-1).astype(np.uint8)
+    image = cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR)
+    strong = [[[170, 150, 60], [3, 255, 255]]]
+    ctx = _ctx(image)
+    HsvHysteresis(HsvHysteresisParams(strong=strong, weak=strong), SETUP).process(ctx)
+    plain = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+    expected = cv2.inRange(plain, (170, 150, 60), (179, 255, 255)) | cv2.inRange(
+        plain, (0, 150, 60), (3, 255, 255))
+    assert ctx.mask is not None
+    # Hue is rounded from the channels; a swap may move a boundary pixel by one unit.
+    assert float((ctx.mask != expected).mean()) < 0.01

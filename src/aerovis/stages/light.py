@@ -61,7 +61,7 @@ class NormalizeLightParams(Params):
         0.1, gt=0, le=1, description="the least saturated share of the pixels taken as gray"
     )
     sample_step_px: int = Field(
-        4, ge=1, le=64, description="estimate from every n-th pixel of every n-th row, px"
+        8, ge=1, le=64, description="estimate from every n-th pixel of every n-th row, px"
     )
 
 
@@ -77,10 +77,29 @@ def _illuminant(sample: np.ndarray, usable: np.ndarray, balance: str,
     # The least saturated pixels of the frame stand for its grays: under a cast they carry
     # the cast's colour; in a scene of lawn and sky they are the sky and the concrete, not
     # the lawn a gray-world average would be pulled towards.
-    top = pixels.max(axis=1)
-    saturation = (top - pixels.min(axis=1)) / np.maximum(top, 1e-6)
-    neutral = saturation <= np.percentile(saturation, 100.0 * gray_share)
+    top = _channel_max(pixels)
+    saturation = (top - _channel_min(pixels)) / np.maximum(top, 1e-6)
+    neutral = saturation <= _quantile(saturation, 100.0 * gray_share)
     return pixels[neutral].mean(axis=0) + 1e-6
+
+
+def _channel_max(pixels: np.ndarray) -> np.ndarray:
+    """Per-pixel largest channel of an (N, 3) array (numpy's axis-1 reduce is slow on 3)."""
+    return np.maximum(np.maximum(pixels[:, 0], pixels[:, 1]), pixels[:, 2])
+
+
+def _channel_min(pixels: np.ndarray) -> np.ndarray:
+    """Per-pixel smallest channel of an (N, 3) array."""
+    return np.minimum(np.minimum(pixels[:, 0], pixels[:, 1]), pixels[:, 2])
+
+
+def _quantile(values: np.ndarray, percent: float, axis: int | None = None) -> np.ndarray:
+    """The `percent` percentile (nearest rank) by partial sort: np.percentile's overhead
+    would cost more than the rest of the stage."""
+    n = values.shape[0] if axis == 0 else values.size
+    k = min(n - 1, max(0, round(percent / 100.0 * (n - 1))))
+    flat = values if axis == 0 else values.ravel()
+    return np.partition(flat, k, axis=0)[k]
 
 
 def _to_linear(levels: np.ndarray) -> np.ndarray:
@@ -113,18 +132,18 @@ def light_table(image: np.ndarray, p: NormalizeLightParams) -> np.ndarray:
         # One level for all channels, from the darkest channel of each pixel (haze lifts every
         # channel by the airlight; per-channel minima would come from different objects and
         # tint the result); the airlight's colour is left to the white balance.
-        white_raw = float(np.percentile(sample, p.white_percentile, axis=0).min())
-        darkest = float(np.percentile(sample.min(axis=1), p.black_percentile))
+        white_raw = float(_quantile(sample, p.white_percentile, axis=0).min())
+        darkest = float(_quantile(_channel_min(sample), p.black_percentile))
         black = min(darkest, p.max_black_share * white_raw)
     lifted = np.maximum(sample - black, 0.0)
     if p.balance == "none":
         gains = np.ones(3, np.float32)
     else:
-        usable = (codes.max(axis=1) < CLIPPED_LEVEL) & (lifted.max(axis=1) > DARK_LINEAR)
+        usable = (_channel_max(codes) < CLIPPED_LEVEL) & (_channel_max(lifted) > DARK_LINEAR)
         light = _illuminant(lifted, usable, p.balance, p.gray_share)
         gains = np.clip(light.mean() / light, 1.0 / p.max_channel_gain, p.max_channel_gain)
-    brightest = (lifted * gains).max(axis=1)
-    white = max(float(np.percentile(brightest, p.white_percentile)), 1e-4)
+    brightest = _channel_max(lifted * gains)
+    white = max(float(_quantile(brightest, p.white_percentile)), 1e-4)
     gain = min(float(_LINEAR[p.white_level]) / white, p.max_gain)
     table = _to_srgb((_LINEAR[:, None] - black) * (gains * gain)[None, :])
     return np.clip(table + 0.5, 0, 255).astype(np.uint8).reshape(1, 256, 3)
