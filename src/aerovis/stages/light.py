@@ -61,7 +61,7 @@ class NormalizeLightParams(Params):
         0.1, gt=0, le=1, description="the least saturated share of the pixels taken as gray"
     )
     sample_step_px: int = Field(
-        8, ge=1, le=64, description="estimate from every n-th pixel of every n-th row, px"
+        12, ge=1, le=64, description="estimate from every n-th pixel of every n-th row, px"
     )
 
 
@@ -158,4 +158,8 @@ class NormalizeLight(Stage):
     writes = ("image",)
 
     def process(self, ctx: FrameContext) -> None:
-        ctx.image = cv2.LUT(ctx.image, light_table(ctx.image, self.params))
+        table = light_table(ctx.image, self.params)[0]
+        # One single-channel table per plane is faster than OpenCV's three-channel LUT.
+        planes = cv2.split(ctx.image)
+        ctx.image = cv2.merge([cv2.LUT(plane, np.ascontiguousarray(table[:, i]))
+                               for i, plane in enumerate(planes)])
