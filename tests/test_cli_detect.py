@@ -169,14 +169,16 @@ def test_profile_prints_each_stage_on_stderr(cli) -> None:
     result = cli("detect", CLIP, "--profile", "--max-frames", "5")
     assert result.code == 0
     assert len(result.records) == 5
-    for label in ("0:hsv_mask", "1:morphology", "3:contours", "4:enclosing_circle", "5:emit"):
+    for label in ("0:normalize_light", "1:hsv_hysteresis", "2:morphology", "3:contours",
+                  "4:enclosing_circle", "5:emit"):
         assert label in result.stderr
     assert "frames/s" in result.stderr
 
 
 def test_verbose_names_the_pipeline(cli) -> None:
     result = cli("detect", CLIP, "-v", "--max-frames", "1")
-    assert "pipeline red-obstacle" in result.stderr and "hsv_mask -> morphology" in result.stderr
+    assert "pipeline red-obstacle" in result.stderr
+    assert "normalize_light -> hsv_hysteresis" in result.stderr
 
 
 def test_a_pipeline_copied_elsewhere_runs_the_same(cli, tmp_path: Path) -> None:
