@@ -84,7 +84,7 @@ BAD = {
     "reads before written": (
         "version: 1\nstages:\n  - contours: {}\n  - emit: {}\n",
         "x.yaml:3: stages[0].contours: reads `mask`, which no earlier stage writes; "
-        "put one of hsv_mask, intensity_mask before it",
+        "put one of hsv_hysteresis, hsv_mask, intensity_mask before it",
     ),
     "nothing emitted": (HEAD + "  - contours: {}\n", "no stage writes detections"),
     "max below min area": (
