@@ -173,3 +173,16 @@ def test_the_swapped_hue_mask_equals_hsv_ranges_on_the_plain_hue() -> None:
     assert ctx.mask is not None
     # Hue is rounded from the channels; a swap may move a boundary pixel by one unit.
     assert float((ctx.mask != expected).mean()) < 0.01
+
+
+def test_a_bad_robust_stage_parameter_is_one_line_and_exit_2(cli, tmp_path: Path) -> None:
+    pipeline = tmp_path / "bad.yaml"
+    pipeline.write_text(
+        "version: 1\nstages:\n  - normalize_light: {max_gain: 0.5}\n"
+        "  - hsv_hysteresis:\n      strong: [[[170, 170, 110], [3, 255, 255]]]\n"
+        "      weak: [[[165, 100, 40], [7, 255, 255]]]\n"
+        "  - contours: {}\n  - emit: {}\n")
+    result = cli("validate", pipeline)
+    assert result.code == 2
+    assert "bad.yaml:3: stages[0].normalize_light.max_gain" in result.stderr
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
