@@ -11,7 +11,9 @@ from aerovis.stages import (
     events,
     filters,
     frames,
+    hysteresis,
     intensity,
+    light,
     metric,
     morphology,
     panes,
@@ -25,6 +27,6 @@ from aerovis.stages.base import REGISTRY, FrameContext, Stage
 
 __all__ = [
     "REGISTRY", "FrameContext", "Stage", "circle", "classify", "color", "contours", "detect",
-    "edges", "emit", "events", "filters", "frames", "intensity", "metric", "morphology",
-    "panes", "polygon", "steering", "track", "ttc", "undistort",
+    "edges", "emit", "events", "filters", "frames", "hysteresis", "intensity", "light",
+    "metric", "morphology", "panes", "polygon", "steering", "track", "ttc", "undistort",
 ]

@@ -1,0 +1,165 @@
+"""`normalize_light`: undo the frame's colour cast, haze and exposure before colour masks.
+
+Inputs: image. Outputs: image (a corrected copy; the decoded frame is left untouched).
+A fixed hue band is only as good as the light: a blue cast pulls red towards magenta, warm
+tungsten light pushes orange and skin into red, haze washes saturation out and a dark frame
+leaves too little of it to threshold. This stage estimates, per frame and from a sparse
+sample of pixels, a black point per channel (haze and flare lift every channel), the
+illuminant (white balance) and the exposure, and applies all three as one lookup table:
+
+All three act on linear light (the sRGB curve undone), where haze adds and light multiplies:
+- black point: a low percentile of each pixel's darkest channel (haze lifts all channels),
+  capped at `max_black_share` of the white;
+- illuminant: the mean of the frame's least saturated `gray_share` of unclipped pixels
+  (`gray_pixels`: under a cast they carry the cast, in a scene of lawn and sky they are the
+  sky and the concrete, so the lawn does not tint the estimate as it tints gray world), or
+  the mean of all of them (`gray_world`), or none;
+- exposure: a gain that brings a high percentile of the brightest channel to `white_level`,
+  at most `max_gain`.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import cv2
+import numpy as np
+from pydantic import Field
+
+from aerovis.stages.base import FrameContext, Params, Stage, register
+
+#: Fewer usable (unclipped, not black) pixels than this share: estimate from all of them.
+MIN_USABLE_SHARE = 0.05
+#: Linear light below which a pixel is too dark (and noisy) to tell the light's colour.
+DARK_LINEAR = 0.003
+#: A pixel with a channel at or above this code value is clipped.
+CLIPPED_LEVEL = 250
+
+
+class NormalizeLightParams(Params):
+    balance: Literal["gray_pixels", "gray_world", "none"] = Field(
+        "gray_pixels",
+        description="illuminant from the mean of the frame's least saturated unclipped pixels "
+        "(gray_pixels), of all of them (gray_world), or none",
+    )
+    black_percentile: float = Field(
+        0.5, ge=0, le=20,
+        description="percentile of the pixels' darkest channel taken as black (0: off), %"
+    )
+    max_black_share: float = Field(
+        0.8, ge=0, lt=1, description="black point at most this share of the white"
+    )
+    white_percentile: float = Field(
+        99.0, gt=50, le=100, description="percentile of the brightest channel taken as white, %"
+    )
+    white_level: int = Field(235, ge=64, le=255, description="level the white is brought to")
+    max_gain: float = Field(8.0, ge=1, le=64, description="largest brightness gain, ratio")
+    max_channel_gain: float = Field(
+        3.0, ge=1, le=16, description="largest white-balance gain of one channel, ratio"
+    )
+    gray_share: float = Field(
+        0.1, gt=0, le=1, description="the least saturated share of the pixels taken as gray"
+    )
+    sample_step_px: int = Field(
+        12, ge=1, le=64, description="estimate from every n-th pixel of every n-th row, px"
+    )
+
+
+def _illuminant(sample: np.ndarray, usable: np.ndarray, balance: str,
+                gray_share: float) -> np.ndarray:
+    """Mean colour of the light (B, G, R), from black-corrected linear sample pixels.
+
+    `usable` marks the pixels with no clipped channel and some light: a clipped or black
+    pixel says nothing about the light's colour."""
+    pixels = sample[usable] if usable.mean() >= MIN_USABLE_SHARE else sample
+    if balance != "gray_pixels":
+        return pixels.mean(axis=0) + 1e-6
+    # The least saturated pixels of the frame stand for its grays: under a cast they carry
+    # the cast's colour; in a scene of lawn and sky they are the sky and the concrete, not
+    # the lawn a gray-world average would be pulled towards.
+    top = _channel_max(pixels)
+    saturation = (top - _channel_min(pixels)) / np.maximum(top, 1e-6)
+    neutral = saturation <= _quantile(saturation, 100.0 * gray_share)
+    return pixels[neutral].mean(axis=0) + 1e-6
+
+
+def _channel_max(pixels: np.ndarray) -> np.ndarray:
+    """Per-pixel largest channel of an (N, 3) array (numpy's axis-1 reduce is slow on 3)."""
+    return np.maximum(np.maximum(pixels[:, 0], pixels[:, 1]), pixels[:, 2])
+
+
+def _channel_min(pixels: np.ndarray) -> np.ndarray:
+    """Per-pixel smallest channel of an (N, 3) array."""
+    return np.minimum(np.minimum(pixels[:, 0], pixels[:, 1]), pixels[:, 2])
+
+
+def _quantile(values: np.ndarray, percent: float, axis: int | None = None) -> np.ndarray:
+    """The `percent` percentile (nearest rank) by partial sort: np.percentile's overhead
+    would cost more than the rest of the stage."""
+    n = values.shape[0] if axis == 0 else values.size
+    k = min(n - 1, max(0, round(percent / 100.0 * (n - 1))))
+    flat = values if axis == 0 else values.ravel()
+    return np.partition(flat, k, axis=0)[k]
+
+
+def _to_linear(levels: np.ndarray) -> np.ndarray:
+    """8-bit sRGB code values to linear light in 0..1 (the sRGB transfer curve)."""
+    x = levels / 255.0
+    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4)
+
+
+def _to_srgb(linear: np.ndarray) -> np.ndarray:
+    """Linear light in 0..1 to 8-bit sRGB code values (float)."""
+    x = np.clip(linear, 0.0, 1.0)
+    return 255.0 * np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)
+
+
+_LINEAR = _to_linear(np.arange(256, dtype=np.float64)).astype(np.float32)
+
+
+def light_table(image: np.ndarray, p: NormalizeLightParams) -> np.ndarray:
+    """The (1, 256, 3) lookup table that corrects this frame.
+
+    Haze adds light and a cast or an exposure multiplies it, in linear light, not in the
+    camera's gamma-encoded values: subtracting a black point from code values would make
+    every dark brown redder. So the sample is linearised, corrected there, and encoded back.
+    """
+    step = p.sample_step_px
+    codes = image[::step, ::step].reshape(-1, 3)
+    sample = _LINEAR[codes]
+    black = 0.0
+    if p.black_percentile > 0:
+        # One level for all channels, from the darkest channel of each pixel (haze lifts every
+        # channel by the airlight; per-channel minima would come from different objects and
+        # tint the result); the airlight's colour is left to the white balance.
+        white_raw = float(_quantile(sample, p.white_percentile, axis=0).min())
+        darkest = float(_quantile(_channel_min(sample), p.black_percentile))
+        black = min(darkest, p.max_black_share * white_raw)
+    lifted = np.maximum(sample - black, 0.0)
+    if p.balance == "none":
+        gains = np.ones(3, np.float32)
+    else:
+        usable = (_channel_max(codes) < CLIPPED_LEVEL) & (_channel_max(lifted) > DARK_LINEAR)
+        light = _illuminant(lifted, usable, p.balance, p.gray_share)
+        gains = np.clip(light.mean() / light, 1.0 / p.max_channel_gain, p.max_channel_gain)
+    brightest = _channel_max(lifted * gains)
+    white = max(float(_quantile(brightest, p.white_percentile)), 1e-4)
+    gain = min(float(_LINEAR[p.white_level]) / white, p.max_gain)
+    table = _to_srgb((_LINEAR[:, None] - black) * (gains * gain)[None, :])
+    return np.clip(table + 0.5, 0, 255).astype(np.uint8).reshape(1, 256, 3)
+
+
+@register
+class NormalizeLight(Stage):
+    name = "normalize_light"
+    summary = "Per-frame black point, white balance and exposure, applied as one lookup table."
+    Params = NormalizeLightParams
+    reads = ("image",)
+    writes = ("image",)
+
+    def process(self, ctx: FrameContext) -> None:
+        table = light_table(ctx.image, self.params)[0]
+        # One single-channel table per plane is faster than OpenCV's three-channel LUT.
+        planes = cv2.split(ctx.image)
+        ctx.image = cv2.merge([cv2.LUT(plane, np.ascontiguousarray(table[:, i]))
+                               for i, plane in enumerate(planes)])
