@@ -321,7 +321,7 @@ CASES: list[Case] = [
              "stages[0].emit: parameters must be a mapping"),
     Pipeline("reads before written", "version: 1\nstages:\n  - contours: {}\n  - emit: {}\n",
              "x.yaml:3: stages[0].contours: reads `mask`, which no earlier stage writes; "
-             "put one of hsv_mask, intensity_mask before it"),
+             "put one of hsv_hysteresis, hsv_mask, intensity_mask before it"),
     Pipeline("nothing emitted", HEAD + "  - contours: {}\n", "no stage writes detections"),
     Pipeline("max below min area",
              HEAD + "  - contours: {min_area_px: 50, max_area_px: 10}\n  - emit: {}\n",
