@@ -406,7 +406,9 @@ def test_aerovis_itself_receives_the_annotated_stream_live(tmp_path: Path) -> No
         env={**os.environ, "NO_COLOR": "1"})
     assert receiver.stderr is not None
     assert "waiting for" in receiver.stderr.readline()
-    sender = run_process("detect", CLIP, "--max-frames", "90",
+    # From frame 6 on the obstacle is in view (frames 0-5 are empty), so the first frames
+    # received all hold it.
+    sender = run_process("detect", CLIP, "--start", "6", "--max-frames", "90",
                          "--annotate", f"udp://127.0.0.1:{port}", "-q")
     stdout, stderr = receiver.communicate(timeout=60)
     assert sender.returncode == 0, sender.stderr
@@ -414,7 +416,7 @@ def test_aerovis_itself_receives_the_annotated_stream_live(tmp_path: Path) -> No
     records = [json.loads(line) for line in stdout.splitlines()]
     assert len(records) == 10
     # The red obstacle is still found in the annotated frames the stream carried.
-    assert sum(bool(r["detections"]) for r in records) >= 5
+    assert sum(bool(r["detections"]) for r in records) >= 7
 
 
 def test_a_live_input_is_recorded_into_an_annotated_mp4(tmp_path: Path) -> None:

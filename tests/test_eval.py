@@ -65,8 +65,12 @@ def test_centre_matching_agrees_on_the_clip(cli, paper_on_clip) -> None:
     assert scores["match"] == "center" and scores["all"]["recall"] == 1.0
 
 
-def test_a_golden_output_serves_as_truth(cli, paper_on_clip) -> None:
-    row = _scores(cli, paper_on_clip, GOLDEN)["all"]
+def test_a_golden_output_serves_as_truth(cli, tmp_path: Path) -> None:
+    """The golden file is the default pipeline's output: a fresh run scores perfectly on it,
+    within rounding (a machine with other SIMD paths may move a centre by a fraction)."""
+    fresh = tmp_path / "default.jsonl"
+    assert cli("detect", CLIP, "-q", "--out", fresh).code == 0
+    row = _scores(cli, fresh, GOLDEN)["all"]
     assert row["f1"] == 1.0 and row["center_error_p95_px"] < 0.5
 
 
