@@ -13,7 +13,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-Box = tuple[float, float, float, float]  # x, y, w, h
+from aerovis.boxes import Box, inside_fraction, iou
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,21 +69,6 @@ def load_truth(path: Path) -> list[TruthImage]:
     return images
 
 
-def iou(a: Box, b: Box) -> float:
-    ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = a[2] * a[3] + b[2] * b[3] - inter
-    return inter / union if union > 0 else 0.0
-
-
-def _inside_fraction(box: Box, region: Box) -> float:
-    ix = max(0.0, min(box[0] + box[2], region[0] + region[2]) - max(box[0], region[0]))
-    iy = max(0.0, min(box[1] + box[3], region[1] + region[3]) - max(box[1], region[1]))
-    area = box[2] * box[3]
-    return ix * iy / area if area > 0 else 0.0
-
-
 def score_image(detections: list[tuple[float, Box]], truth: TruthImage,
                 min_iou: float = 0.5) -> Tally:
     """Tally of one image; `detections` are (confidence, box) pairs."""
@@ -98,6 +83,6 @@ def score_image(detections: list[tuple[float, Box]], truth: TruthImage,
         if best >= 0:
             matched[best] = True
             hits += 1
-        elif not any(_inside_fraction(box, region) >= 0.5 for region in truth.ignore):
+        elif not any(inside_fraction(box, region) >= 0.5 for region in truth.ignore):
             false += 1
     return Tally(1, len(truth.persons), hits, false, [false])

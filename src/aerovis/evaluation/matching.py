@@ -13,22 +13,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+from aerovis.boxes import iou
 from aerovis.evaluation.records import Box
 
 MatchMode = Literal["iou", "center"]
 MATCH_MODES: tuple[str, ...] = ("iou", "center")
-
-
-def iou(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> float:
-    """Intersection over union of two [x, y, w, h] boxes (0 when either is empty)."""
-    ax, ay, aw, ah = a
-    bx, by, bw, bh = b
-    iw = min(ax + aw, bx + bw) - max(ax, bx)
-    ih = min(ay + ah, by + bh) - max(ay, by)
-    if iw <= 0 or ih <= 0:
-        return 0.0
-    inter = iw * ih
-    return inter / float(aw * ah + bw * bh - inter)
+__all__ = ["MATCH_MODES", "MatchMode", "center_inside", "iou", "match_frame"]
 
 
 def center_inside(point: tuple[float, float], box: tuple[int, int, int, int]) -> bool:

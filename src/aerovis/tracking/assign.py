@@ -9,6 +9,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from aerovis import boxes
+
 #: (cx, cy, w, h) in pixels.
 Box = tuple[float, float, float, float]
 _FORBIDDEN = 1e6
@@ -22,23 +24,12 @@ EDGE_PAD = 0.15
 
 def iou(a: Box, b: Box) -> float:
     """Intersection over union of two centre-size boxes."""
-    ax0, ay0, ax1, ay1 = a[0] - a[2] / 2, a[1] - a[3] / 2, a[0] + a[2] / 2, a[1] + a[3] / 2
-    bx0, by0, bx1, by1 = b[0] - b[2] / 2, b[1] - b[3] / 2, b[0] + b[2] / 2, b[1] + b[3] / 2
-    iw = min(ax1, bx1) - max(ax0, bx0)
-    ih = min(ay1, by1) - max(ay0, by0)
-    if iw <= 0 or ih <= 0:
-        return 0.0
-    inter = iw * ih
-    return inter / (a[2] * a[3] + b[2] * b[3] - inter)
+    return boxes.iou(boxes.from_centre(a), boxes.from_centre(b))
 
 
 def containment(inner: Box, outer: Box) -> float:
-    """Share of `inner`'s area that lies inside `outer`."""
-    iw = min(inner[0] + inner[2] / 2, outer[0] + outer[2] / 2) - \
-        max(inner[0] - inner[2] / 2, outer[0] - outer[2] / 2)
-    ih = min(inner[1] + inner[3] / 2, outer[1] + outer[3] / 2) - \
-        max(inner[1] - inner[3] / 2, outer[1] - outer[3] / 2)
-    return max(iw, 0.0) * max(ih, 0.0) / max(inner[2] * inner[3], 1e-9)
+    """Share of `inner`'s area that lies inside `outer` (both centre-size boxes)."""
+    return boxes.inside_fraction(boxes.from_centre(inner), boxes.from_centre(outer))
 
 
 def shares_edges(predicted: Box, detected: Box) -> bool:
