@@ -13,6 +13,7 @@ from types import FrameType
 import typer
 
 from aerovis import __version__
+from aerovis.allocator import keep_freed_buffers
 from aerovis.cli import annotate, calibrate, detect, info, models, report
 from aerovis.cli import eval as eval_cli
 from aerovis.cli import tune as tune_cli
@@ -88,6 +89,7 @@ def main(argv: list[str] | None = None) -> None:
         # Over a file-size limit (ulimit -f) a write then fails with EFBIG, reported as a
         # full disk (exit 3), instead of the signal killing the process mid-line.
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    keep_freed_buffers()
     command = typer.main.get_command(app)
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _raise_terminated) if in_main_thread else None
