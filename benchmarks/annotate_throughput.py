@@ -39,6 +39,7 @@ import av
 import cv2
 import numpy as np
 
+from aerovis.allocator import keep_freed_buffers
 from aerovis.pipeline.loader import load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import resolve_pipeline
@@ -184,6 +185,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=600)
     parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
+    keep_freed_buffers()  # as the `aerovis` command does: every run here on the same allocator
     path = render_clip(args.frames)
     runs: dict[str, Callable[[Path], int]] = {
         "bare loop + annotate": bare_loop_annotated,

@@ -28,6 +28,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from aerovis.allocator import keep_freed_buffers
 from aerovis.pipeline.loader import load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import resolve_pipeline
@@ -134,6 +135,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=600)
     parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
+    keep_freed_buffers()  # as the `aerovis` command does: every run here on the same allocator
     path = render_clip(args.frames)
     runs: dict[str, list[float]] = {"decode only": [], "bare OpenCV loop": [],
                                    "aerovis (in-process)": [], "aerovis detect (command)": []}
