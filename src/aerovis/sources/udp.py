@@ -1,48 +1,34 @@
 """Live video over UDP: MPEG-TS or raw H.264 (a DJI Tello sends the latter to port 11111).
 
-Decoding goes through PyAV (FFmpeg) on a reader thread of its own, which keeps reading
-whatever the pipeline does, so neither FFmpeg's UDP buffer nor its decoder fills with old
-frames: that backlog is how seed 000 saw 15 s of delay. One decoder thread and FFmpeg's
-low-delay flags add no frames of latency. PyAV rather than OpenCV's FFmpeg backend because
-aerovis needs the decoder's options (OpenCV passes its options to the demuxer only), the
-decoder's errors (to count broken frames), read timeouts and the input format.
+The reader thread and hand-over policies are `sources.live`'s; this module knows the UDP
+URL, the port check and FFmpeg's UDP options.
 
 Probing keeps what it reads: FFmpeg's `nobuffer` flag would throw away the packets read
 while it works out the stream's format, which is the whole first GOP (a second of video, or
 all of it for a stream whose only keyframe comes first). Probing little (a few frames) keeps
 the first frame's delay short; after it the latency is the decoder's alone.
-
-Policies: `latest` hands the pipeline the newest frame and counts the ones it skipped;
-`every` hands over every frame through a bounded queue.
 """
 
 from __future__ import annotations
 
 import ipaddress
-import queue
 import re
 import socket
-import threading
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
-import numpy as np
-
-from aerovis.errors import InputError, StreamError, UsageError
-from aerovis.frame import Frame
+from aerovis.errors import InputError, UsageError
 from aerovis.sources.base import FrameSelection
+from aerovis.sources.live import POLICIES, LiveSource, Policy
 
 if TYPE_CHECKING:
     from av.container import InputContainer
 
-Policy = Literal["latest", "every"]
+__all__ = ["POLICIES", "Policy", "StreamFormat", "UdpSource", "parse_udp_url"]
+
 StreamFormat = Literal["auto", "h264", "mpegts"]
-POLICIES: tuple[str, ...] = ("latest", "every")
 FORMATS: tuple[str, ...] = ("auto", "h264", "mpegts")
-#: Frames the `every` policy holds before the reader waits (and FFmpeg's buffer takes over).
-EVERY_QUEUE_FRAMES = 64
 #: FFmpeg's UDP receive FIFO, in 188-byte packets: about 2.5 MB, room for bursts only.
 _FIFO_PACKETS = 13000
 #: Demuxer options: low delay, and a short probe whose packets are kept (no `nobuffer`).
@@ -103,19 +89,11 @@ def check_port_free(address: UdpAddress) -> None:
         probe.close()
 
 
-@dataclass
-class _Slot:
-    """What the reader hands to the consumer under the `latest` policy."""
+class UdpSource(LiveSource):
+    """A live stream on a UDP port: MPEG-TS or raw H.264, as `--format` says or FFmpeg finds."""
 
-    frame: Frame | None = None
-    dropped: int = 0
-    failure: BaseException | None = None
-
-
-class UdpSource:
-    """Frames of a live UDP stream; iteration ends only by error, interruption or `stop`."""
-
-    live = True
+    scheme = "udp"
+    format_hint = "check what the sender sends and its format (--format h264 or mpegts)"
 
     def __init__(
         self, url: str, stream_format: StreamFormat = "auto", policy: Policy = "latest",
@@ -123,250 +101,22 @@ class UdpSource:
         status: Callable[[str], None] = lambda message: None,
         selection: FrameSelection | None = None,
     ) -> None:
-        if policy not in POLICIES:
-            raise UsageError(f"unknown --live policy {policy!r}", "use latest or every")
+        super().__init__(url, policy, timeout_s, reconnect, status, selection)
         if stream_format not in FORMATS:
             raise UsageError(f"unknown --format {stream_format!r}", "use auto, h264 or mpegts")
-        self.name = url
         self.address = parse_udp_url(url)
         self.stream_format = stream_format
-        self.policy = policy
-        self.timeout_s = timeout_s
-        self.reconnect = reconnect
-        self.status = status
-        self.selection = selection or FrameSelection()
-        self.broken_frames = 0
-        #: Frames that arrived before the first keyframe (a stream joined mid-way).
-        self.before_keyframe = 0
-        self.should_stop: Callable[[], bool] = lambda: False
         check_port_free(self.address)
 
-    def expected_frames(self) -> int | None:
-        return None
-
-    def __iter__(self) -> Iterator[Frame]:
-        """Frames as the policy hands them over. `--start` skips the stream's first decoded
-        frames, `--stride` keeps every n-th frame handed over, `--max-frames` ends the run
-        (normally) after that many."""
-        reader = _Reader(self)
-        reader.start()
-        selection, handed, emitted = self.selection, 0, 0
-        try:
-            for frame in reader.frames():
-                if frame.index < selection.start:
-                    continue
-                handed += 1
-                if (handed - 1) % selection.stride:
-                    continue
-                yield frame
-                emitted += 1
-                if selection.done(emitted):
-                    return
-        finally:
-            reader.stop()
-
-
-class _Reader:
-    """The decoding thread and the hand-over to the consumer."""
-
-    def __init__(self, source: UdpSource) -> None:
-        self.source = source
-        self._stop = threading.Event()
-        self._changed = threading.Condition()
-        self._slot = _Slot()
-        self._queue: queue.Queue[Frame | BaseException] = queue.Queue(EVERY_QUEUE_FRAMES)
-        self._thread = threading.Thread(target=self._run, name="aerovis-udp", daemon=True)
-        self._index = 0
-        self._started = time.monotonic()
-
-    def start(self) -> None:
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        with self._changed:
-            self._changed.notify_all()
-        # FFmpeg may be blocked in a read for up to its timeout; the thread is a daemon and
-        # sees the stop as soon as that returns, so do not hold up Ctrl-C for it.
-        self._thread.join(timeout=1.0)
-
-    # consumer side ----------------------------------------------------------------------
-    def frames(self) -> Iterator[Frame]:
-        while not self.source.should_stop():
-            item = self._next()
-            if item is None:
-                continue
-            if isinstance(item, BaseException):
-                raise item
-            yield item
-
-    def _next(self) -> Frame | BaseException | None:
-        if self.source.policy == "every":
-            try:
-                return self._queue.get(timeout=0.2)
-            except queue.Empty:
-                return None
-        with self._changed:
-            if self._slot.frame is None and self._slot.failure is None:
-                self._changed.wait(timeout=0.2)
-            frame, self._slot.frame = self._slot.frame, None
-            if frame is not None:  # the last frame before a failure still goes out
-                frame.dropped, self._slot.dropped = self._slot.dropped, 0
-                return frame
-            return self._slot.failure
-
-    # reader side ------------------------------------------------------------------------
-    def _publish(self, frame: Frame) -> None:
-        if self.source.policy == "every":
-            frame.dropped = 0
-            _put_unless_stopped(self._queue, frame, self._stop)
-            return
-        with self._changed:
-            if self._slot.frame is not None:
-                self._slot.dropped += 1
-            self._slot.frame = frame
-            self._changed.notify_all()
-
-    def _fail(self, error: BaseException) -> None:
-        if self.source.policy == "every":
-            _put_unless_stopped(self._queue, error, self._stop)
-            return
-        with self._changed:
-            self._slot.failure = error
-            self._changed.notify_all()
-
-    def _run(self) -> None:
-        import av  # noqa: F401  (here: only live streams need PyAV; before "waiting for",
-        # which a sender may take as the sign that the port is open: importing takes a while)
-
-        source = self.source
-        attempts_left = source.reconnect
-        ever_received = False
-        while not self._stop.is_set():
-            source.status(f"waiting for {source.name}" if not ever_received
-                          else f"reconnecting to {source.name}")
-            try:
-                received = self._receive_once()
-            except BaseException as error:  # handed to the consumer, raised there
-                self._fail(error)
-                return
-            ever_received = ever_received or received
-            if self._stop.is_set():
-                return
-            if attempts_left <= 0:
-                self._fail(self._ended(ever_received))
-                return
-            attempts_left -= 1
-            backoff = min(5.0, 0.5 * 2 ** (source.reconnect - attempts_left - 1))
-            source.status(f"lost {source.name}; retrying in {backoff:g} s "
-                          f"({attempts_left} retries left)")
-            self._stop.wait(backoff)
-
-    def _receive_once(self) -> bool:
-        """Open the stream and decode until it goes quiet; whether any frame arrived."""
-        import av  # imported here: only live streams need PyAV
-
-        source = self.source
-        timeout = source.timeout_s
-        deadline = time.monotonic() + timeout
-        container = None
-        while container is None:
-            try:
-                container, arrived = _open_counting_bytes(
-                    source.address.ffmpeg_url(),
-                    None if source.stream_format == "auto" else source.stream_format,
-                    timeout,
-                )
-            except av.error.InvalidDataError:
-                # What arrived so far is no video FFmpeg can read (garbage, or a stream
-                # joined mid-way); keep listening until the deadline.
-                if time.monotonic() >= deadline or self._stop.is_set():
-                    raise self._not_video() from None
-                continue
-            except OSError as error:
-                raise InputError(f"cannot listen on {source.name}: {error.strerror}") from None
-            if container is None:  # the timeout passed with the demuxer still looking
-                if arrived and not self._stop.is_set():
-                    raise self._not_video(arrived)
-                return False
-        received = False
-        undecodable = 0  # packets that gave no picture before this connection's first one
-        try:
-            if not container.streams.video:
-                raise StreamError(f"{source.name}: the stream carries no video track",
-                                  "check what the sender sends")
-            stream = container.streams.video[0]
-            stream.thread_type = "SLICE"
-            stream.thread_count = 1
-            stream.codec_context.flags |= int(av.codec.context.Flags.low_delay)
-            size: tuple[int, int] | None = None
-            for packet in container.demux(stream):
-                if self._stop.is_set():
-                    break
-                try:
-                    decoded = packet.decode()
-                except av.error.InvalidDataError:
-                    if received:
-                        source.broken_frames += 1
-                    else:
-                        undecodable += 1
-                    continue
-                for picture in decoded:
-                    if packet.is_corrupt or picture.is_corrupt:
-                        # Lost datagrams: the demuxer saw a gap, or the decoder concealed
-                        # missing slices. Such a frame would show half an obstacle.
-                        if received:
-                            source.broken_frames += 1
-                        else:
-                            undecodable += 1
-                        continue
-                    image: np.ndarray = picture.to_ndarray(format="bgr24")
-                    this_size = (picture.width, picture.height)
-                    if size is None:
-                        back = "back: " if self._index else ""
-                        source.status(f"{back}receiving {this_size[0]}x{this_size[1]} video")
-                    elif this_size != size:
-                        source.status(f"resolution changed to {this_size[0]}x{this_size[1]}")
-                    size = this_size
-                    received = True
-                    seconds = picture.time
-                    if seconds is None:
-                        seconds = time.monotonic() - self._started
-                    self._publish(Frame(source=source.name, index=self._index, t=seconds,
-                                        image=image))
-                    self._index += 1
-        except av.error.ExitError:
-            pass  # read timeout: the stream went quiet
-        except av.error.FFmpegError:
-            source.broken_frames += 1
-        finally:
-            container.close()
-            source.before_keyframe += undecodable
-        return received
-
-    def _ended(self, ever_received: bool) -> StreamError:
-        """Why the stream is over: lost (or ended: UDP has no end of stream, so a sender that
-        stopped looks like a lost link), never started, or sent nothing that decodes."""
-        source = self.source
-        if not ever_received and source.before_keyframe:
-            packets, source.before_keyframe = source.before_keyframe, 0  # told here, not twice
-            return StreamError(
-                f"{source.name}: data arrives but no picture decodes from it ({packets} "
-                "packets): it is not video FFmpeg can decode, or no keyframe came",
-                "check what the sender sends and its format (--format h264 or mpegts)",
-            )
-        what = "was lost or ended" if ever_received else "never started"
-        return StreamError(
-            f"{source.name}: the stream {what} (no video for {source.timeout_s:g} s)",
-            "check the sender and the port; --reconnect N retries, --timeout S waits longer",
+    def open_stream(self, timeout_s: float) -> tuple[InputContainer | None, int]:
+        return _open_counting_bytes(
+            self.address.ffmpeg_url(),
+            None if self.stream_format == "auto" else self.stream_format,
+            timeout_s,
         )
 
-    def _not_video(self, arrived: int = 0) -> StreamError:
-        amount = f" ({arrived} bytes in {self.source.timeout_s:g} s)" if arrived else ""
-        return StreamError(
-            f"{self.source.name}: data arrives{amount} but it is not video FFmpeg can decode",
-            "check what the sender sends and its format (--format h264 or mpegts)",
-        )
+    def open_failed(self, error: OSError) -> Exception:
+        return InputError(f"cannot listen on {self.name}: {error.strerror}")
 
 
 def _open_counting_bytes(
@@ -394,13 +144,3 @@ def _open_counting_bytes(
         return container, 0
     arrived = [int(m[1]) for _, _, text in logs if (m := _BYTES_READ.search(text))]
     return None, sum(arrived)
-
-
-def _put_unless_stopped(target: queue.Queue, item: object, stop: threading.Event) -> None:
-    """Put `item` unless `stop` is set first."""
-    while not stop.is_set():
-        try:
-            target.put(item, timeout=0.2)
-            return
-        except queue.Full:
-            continue
