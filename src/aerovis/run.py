@@ -133,6 +133,8 @@ def _report_stream_losses(source: Source, warn: Callable[[str], None]) -> None:
     broken = getattr(source, "broken_frames", 0)
     if broken:
         warn(f"{source.name}: skipped {broken} broken frame(s) (lost or damaged packets)")
+    for note in getattr(source, "stream_report", list)():
+        warn(f"{source.name}: {note}")
 
 
 def _warn_nothing_selected(source: Source, warn: Callable[[str], None]) -> None:

@@ -78,7 +78,9 @@ def _stop_on_signals(flag: _StopFlag) -> Iterator[None]:
 
 def detect(
     inputs: list[str] = typer.Argument(
-        ..., metavar="INPUT", help="Video files, images, folders of images or quoted globs."
+        ..., metavar="INPUT",
+        help="Video files, images, folders of images, quoted globs, or live udp://, rtp:// "
+        "or tcp:// streams.",
     ),
     pipeline: str = typer.Option(
         DEFAULT_PIPELINE, "--pipeline", "-p",
@@ -110,7 +112,26 @@ def detect(
         help="How far (s or frames) a log entry may be from a frame [default: 0.5 s, 15 frames].",
     ),
     stream_format: str = typer.Option(
-        "auto", "--format", help="Live udp:// input: auto, h264 (raw, Tello-style) or mpegts."
+        "auto", "--format",
+        help="Live udp:// input: auto, h264 (raw, Tello-style), h265 (raw) or mpegts.",
+    ),
+    codec: str | None = typer.Option(
+        None, "--codec", help="Live rtp:// or tcp:// input: h264 (the default) or h265."
+    ),
+    rtp_payload_type: int | None = typer.Option(
+        None, "--rtp-payload-type", min=0, max=127,
+        help="Live rtp:// input: the RTP payload type of the video [default: 96, as PX4 and "
+        "QGroundControl use].",
+    ),
+    sdp: Path | None = typer.Option(
+        None, "--sdp", metavar="FILE",
+        help="Live rtp:// input: the sender's SDP file (payload type, codec, SPS/PPS), e.g. "
+        "from `ffmpeg -f rtp -sdp_file`.",
+    ),
+    framing: str = typer.Option(
+        "raw", "--framing",
+        help="Live tcp:// input: raw (an H.264/H.265 byte stream) or pave (the AR.Drone "
+        "2.0's PaVE frames, tcp://192.168.1.1:5555).",
     ),
     live: str | None = typer.Option(
         None, "--live",
@@ -178,10 +199,12 @@ def detect(
     if live is not None and live not in POLICIES:
         raise UsageError(f"unknown --live policy {live!r}", "use latest or every")
     stream = StreamOptions(stream_format=stream_format, policy=live or "latest",  # type: ignore[arg-type]
-                           timeout_s=timeout, reconnect=reconnect)
+                           timeout_s=timeout, reconnect=reconnect, codec=codec,
+                           rtp_payload_type=rtp_payload_type, sdp=sdp, framing=framing)
     sources = resolve_inputs(inputs, selection, messages.warn, stream, status=messages.info)
     _check_distance_is_used(spec, distance_of, camera, messages)
-    read = [*files_read(sources), *(p for p in (spec.path, calibration, distance_log) if p)]
+    read = [*files_read(sources),
+            *(p for p in (spec.path, calibration, distance_log, sdp) if p)]
     files_out = [("--out", Path(o)) for o in out
                  if not o.startswith("udp://") and not is_stdout(o) and not is_mavlink(o)]
     if annotate is not None and not annotate.startswith("udp://"):

@@ -56,6 +56,10 @@ class LiveSource:
     scheme = "live"
     #: The fix suggested when data arrives that does not decode.
     format_hint = "check what the sender sends"
+    #: FFmpeg's low-delay decoding: frames out as soon as decoded, in decoding order. A
+    #: protocol whose frames carry timestamps and may hold B-frames turns it off, so that
+    #: the decoder puts them back in display order.
+    low_delay_decoder = True
 
     def __init__(
         self, url: str, policy: Policy = "latest", timeout_s: float = 10.0, reconnect: int = 0,
@@ -74,6 +78,9 @@ class LiveSource:
         #: Frames that arrived before the first keyframe (a stream joined mid-way).
         self.before_keyframe = 0
         self.should_stop: Callable[[], bool] = lambda: False
+        #: Why the sender could not be reached, when that is known (a TCP connection
+        #: refused): said instead of "never started".
+        self.unreachable: str | None = None
 
     def open_stream(self, timeout_s: float) -> tuple[InputContainer | None, int]:
         """Open the stream: (container, 0) once FFmpeg recognises it, or (None, bytes that
@@ -88,6 +95,10 @@ class LiveSource:
 
     def expected_frames(self) -> int | None:
         return None
+
+    def stream_report(self) -> list[str]:
+        """Lines for the run's summary on what the protocol saw (loss, reordering)."""
+        return []
 
     def __iter__(self) -> Iterator[Frame]:
         """Frames as the policy hands them over. `--start` skips the stream's first decoded
@@ -240,7 +251,8 @@ class _Reader:
             stream = container.streams.video[0]
             stream.thread_type = "SLICE"
             stream.thread_count = 1
-            stream.codec_context.flags |= int(av.codec.context.Flags.low_delay)
+            if source.low_delay_decoder:
+                stream.codec_context.flags |= int(av.codec.context.Flags.low_delay)
             size: tuple[int, int] | None = None
             for packet in container.demux(stream):
                 if self._stop.is_set():
@@ -296,6 +308,12 @@ class _Reader:
                 f"{source.name}: data arrives but no picture decodes from it ({packets} "
                 "packets): it is not video FFmpeg can decode, or no keyframe came",
                 source.format_hint,
+            )
+        if not ever_received and source.unreachable:
+            return StreamError(
+                f"{source.name}: {source.unreachable}",
+                "check the address and that the sender serves video there; --reconnect N "
+                "retries, --timeout S waits longer",
             )
         what = "was lost or ended" if ever_received else "never started"
         return StreamError(

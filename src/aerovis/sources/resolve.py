@@ -20,12 +20,17 @@ _GLOB_CHARS = frozenset("*?[")
 
 @dataclass(frozen=True)
 class StreamOptions:
-    """How live `udp://` inputs are read (`--format`, `--live`, `--timeout`, `--reconnect`)."""
+    """How live inputs are read (`--format`, `--live`, `--timeout`, `--reconnect`; for
+    rtp:// and tcp:// `--codec`, `--rtp-payload-type`, `--sdp`, `--framing`)."""
 
     stream_format: StreamFormat = "auto"
     policy: Policy = "latest"
     timeout_s: float = 10.0
     reconnect: int = 0
+    codec: str | None = None
+    rtp_payload_type: int | None = None
+    sdp: Path | None = None
+    framing: str = "raw"
 
 
 def resolve_inputs(
@@ -38,8 +43,13 @@ def resolve_inputs(
     is no video; files in a folder that are not images are skipped with a warning.
     """
     stream = stream or StreamOptions()
+    check_protocol_options(inputs, stream)
     sources: list[Source] = []
     for text in inputs:
+        protocol_source = rtp_tcp_srt_source(text, selection, stream, status)
+        if protocol_source is not None:
+            sources.append(protocol_source)
+            continue
         if text.startswith("udp://"):
             sources.append(UdpSource(text, stream.stream_format, stream.policy,
                                      stream.timeout_s, stream.reconnect, status, selection))
@@ -48,7 +58,7 @@ def resolve_inputs(
             scheme = text.split("://", 1)[0]
             raise UsageError(
                 f"unsupported input {text!r}: {scheme}:// is not a source aerovis reads",
-                "give udp:// streams, video files, images, folders or globs",
+                "give udp://, rtp:// or tcp:// streams, video files, images, folders or globs",
             )
         path = Path(text)
         if path.is_dir():
@@ -139,3 +149,48 @@ def files_read(sources: list[Source]) -> list[Path]:
         elif isinstance(source, VideoSource):
             files.append(source.path)
     return files
+
+
+def rtp_tcp_srt_source(
+    text: str, selection: FrameSelection, stream: StreamOptions,
+    status: Callable[[str], None],
+) -> Source | None:
+    """The source for an rtp:// or tcp:// input (None for other inputs); srt:// is refused
+    with what to use instead."""
+    if text.startswith("rtp://"):
+        from aerovis.sources.rtp import RtpSource, rtp_settings
+        from aerovis.sources.udp import parse_udp_url
+
+        address = parse_udp_url(text, scheme="rtp")
+        settings = rtp_settings(stream.rtp_payload_type, stream.codec, stream.sdp, address.port)
+        return RtpSource(text, settings, stream.policy, stream.timeout_s, stream.reconnect,
+                         status, selection)
+    if text.startswith("tcp://"):
+        from aerovis.sources.tcp import TcpSource
+
+        return TcpSource(text, stream.codec or "h264", stream.framing, stream.policy,
+                         stream.timeout_s, stream.reconnect, status, selection)
+    if text.startswith("srt://"):
+        raise UsageError(
+            f"{text}: aerovis does not read SRT (the FFmpeg inside PyAV is built without it)",
+            "relay it to UDP, e.g. `ffmpeg -i 'srt://HOST:PORT' -c copy -f mpegts "
+            "udp://127.0.0.1:5000`, and read udp://@:5000",
+        )
+    return None
+
+
+def check_protocol_options(inputs: list[str], stream: StreamOptions) -> None:
+    """Options of one protocol given without an input of it are refused: they would do
+    nothing."""
+    def given_for(*schemes: str) -> bool:
+        return any(text.startswith(tuple(f"{s}://" for s in schemes)) for text in inputs)
+
+    if (stream.rtp_payload_type is not None or stream.sdp is not None) and not given_for("rtp"):
+        option = "--sdp" if stream.sdp is not None else "--rtp-payload-type"
+        raise UsageError(f"{option} is for rtp:// inputs", "give an rtp://@:PORT input")
+    if stream.framing != "raw" and not given_for("tcp"):
+        raise UsageError("--framing is for tcp:// inputs",
+                         "give tcp://HOST:PORT (the AR.Drone 2.0: tcp://192.168.1.1:5555)")
+    if stream.codec is not None and not given_for("rtp", "tcp"):
+        raise UsageError("--codec is for rtp:// and tcp:// inputs",
+                         "for raw H.265 over udp:// give --format h265; MPEG-TS names its codec")

@@ -1,4 +1,5 @@
-"""Live video over UDP: MPEG-TS or raw H.264 (a DJI Tello sends the latter to port 11111).
+"""Live video over UDP: MPEG-TS or raw H.264 or H.265 (a DJI Tello sends raw H.264 to port
+11111).
 
 The reader thread and hand-over policies are `sources.live`'s; this module knows the UDP
 URL, the port check and FFmpeg's UDP options.
@@ -27,8 +28,10 @@ if TYPE_CHECKING:
 
 __all__ = ["POLICIES", "Policy", "StreamFormat", "UdpSource", "parse_udp_url"]
 
-StreamFormat = Literal["auto", "h264", "mpegts"]
-FORMATS: tuple[str, ...] = ("auto", "h264", "mpegts")
+StreamFormat = Literal["auto", "h264", "h265", "mpegts"]
+FORMATS: tuple[str, ...] = ("auto", "h264", "h265", "mpegts")
+#: FFmpeg's demuxer for each --format (H.265 is FFmpeg's `hevc`).
+_DEMUXERS = {"h264": "h264", "h265": "hevc", "mpegts": "mpegts"}
 #: FFmpeg's UDP receive FIFO, in 188-byte packets: about 2.5 MB, room for bursts only.
 _FIFO_PACKETS = 13000
 #: Demuxer options: low delay, and a short probe whose packets are kept (no `nobuffer`).
@@ -56,12 +59,14 @@ class UdpAddress:
                 "&buffer_size=4194304")
 
 
-def parse_udp_url(text: str) -> UdpAddress:
-    """`udp://HOST:PORT`, `udp://@:PORT` or `udp://:PORT`; a bad URL is a usage error."""
-    match = _URL.fullmatch(text)
+def parse_udp_url(text: str, scheme: str = "udp") -> UdpAddress:
+    """`udp://HOST:PORT`, `udp://@:PORT` or `udp://:PORT` (or the same with `scheme`, for
+    protocols over UDP such as RTP); a bad URL is a usage error."""
+    prefix = f"{scheme}://"
+    match = _URL.fullmatch("udp://" + text[len(prefix):]) if text.startswith(prefix) else None
     if not match:
         raise UsageError(f"malformed stream URL {text!r}",
-                         "write udp://@:PORT (all interfaces) or udp://ADDRESS:PORT")
+                         f"write {prefix}@:PORT (all interfaces) or {prefix}ADDRESS:PORT")
     port = int(match["port"])
     if not 1 <= port <= 65535:
         raise UsageError(f"port {port} in {text!r} is outside 1..65535")
@@ -72,7 +77,7 @@ def parse_udp_url(text: str) -> UdpAddress:
             ipaddress.ip_address(host)
         except ValueError:
             raise UsageError(f"listen address {host!r} in {text!r} is not an IP address",
-                             "use udp://@:PORT to listen on every interface") from None
+                             f"use {prefix}@:PORT to listen on every interface") from None
     return UdpAddress(host=host, port=port)
 
 
@@ -93,7 +98,7 @@ class UdpSource(LiveSource):
     """A live stream on a UDP port: MPEG-TS or raw H.264, as `--format` says or FFmpeg finds."""
 
     scheme = "udp"
-    format_hint = "check what the sender sends and its format (--format h264 or mpegts)"
+    format_hint = "check what the sender sends and its format (--format h264, h265 or mpegts)"
 
     def __init__(
         self, url: str, stream_format: StreamFormat = "auto", policy: Policy = "latest",
@@ -103,7 +108,8 @@ class UdpSource(LiveSource):
     ) -> None:
         super().__init__(url, policy, timeout_s, reconnect, status, selection)
         if stream_format not in FORMATS:
-            raise UsageError(f"unknown --format {stream_format!r}", "use auto, h264 or mpegts")
+            raise UsageError(f"unknown --format {stream_format!r}",
+                             "use auto, h264, h265 or mpegts")
         self.address = parse_udp_url(url)
         self.stream_format = stream_format
         check_port_free(self.address)
@@ -111,7 +117,7 @@ class UdpSource(LiveSource):
     def open_stream(self, timeout_s: float) -> tuple[InputContainer | None, int]:
         return _open_counting_bytes(
             self.address.ffmpeg_url(),
-            None if self.stream_format == "auto" else self.stream_format,
+            _DEMUXERS.get(self.stream_format),
             timeout_s,
         )
 
