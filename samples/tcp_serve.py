@@ -25,7 +25,7 @@ import av
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from udp_send import draw_mark, read_frames  # noqa: E402
+from udp_send import draw_mark, read_frames
 
 PAVE_SIGNATURE = b"PaVE"
 _ENCODERS = {"h264": "libx264", "h265": "libx265"}

@@ -94,9 +94,6 @@ class UnitContainer:
                 packet.pts = unit.pts
                 packet.time_base = self._time_base
             yield _UnitPacket(decoder, packet, unit.damaged)
-        # The stream went quiet: what the decoder still holds (frames waiting for their
-        # display turn behind B-frames) comes out now rather than never.
-        yield _UnitPacket(decoder, None, False)
 
     def close(self) -> None:
         self._on_close()

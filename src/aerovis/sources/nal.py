@@ -27,12 +27,12 @@ def h265_type(header: int) -> int:
 
 
 def is_keyframe(codec: str, nal: bytes) -> bool:
-    """An IDR slice, or a parameter set that comes before one."""
+    """An IDR slice (H.264) or an IRAP picture's slice (H.265): decoding can start there."""
     if not nal:
         return False
     if codec == "h264":
-        return h264_type(nal[0]) in (5, 7)
-    return 16 <= h265_type(nal[0]) <= 21 or h265_type(nal[0]) in (32, 33)
+        return h264_type(nal[0]) == 5
+    return 16 <= h265_type(nal[0]) <= 21
 
 
 def nal_units(annex_b: bytes) -> list[bytes]:

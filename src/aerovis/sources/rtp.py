@@ -24,7 +24,13 @@ from aerovis.sources.access_units import Unit, UnitContainer
 from aerovis.sources.base import FrameSelection
 from aerovis.sources.live import LiveSource, Policy
 from aerovis.sources.nal import CODECS, START_CODE, CodecSniffer, codec_hint
-from aerovis.sources.rtp_packets import NotRtp, ReorderBuffer, RtpPacket, SequenceCounters, parse_rtp
+from aerovis.sources.rtp_packets import (
+    NotRtp,
+    ReorderBuffer,
+    RtpPacket,
+    SequenceCounters,
+    parse_rtp,
+)
 from aerovis.sources.rtp_payload import Depacketizer, sniff_rtp_payload
 from aerovis.sources.sdp import SdpVideo, read_sdp
 from aerovis.sources.udp import UdpAddress, check_port_free, parse_udp_url
@@ -167,10 +173,10 @@ class RtpSource(LiveSource):
                 looks_like_ts = looks_like_ts or datagram[:1] == b"\x47"
                 continue
             if packet.payload_type == self.settings.payload_type:
+                self.counters.not_rtp += not_rtp  # the summary tells these; errors do not
+                self.counters.other_payload_types += sum(others.values())
                 return packet
             others[packet.payload_type] += 1
-        self.counters.not_rtp += not_rtp
-        self.counters.other_payload_types += sum(others.values())
         if others:
             seen, _ = others.most_common(1)[0]
             raise StreamError(
@@ -192,6 +198,8 @@ class RtpSource(LiveSource):
         clock = _ExtendedClock()
         prefix = b"".join(START_CODE + unit for unit in self.settings.parameter_sets)
         last_heard = time.monotonic()
+        tainted = False  # a frame was damaged: the ones predicted from it are too
+        units = 0
         ready = reorder.push(first)
         ssrc = first.ssrc
         try:
@@ -205,7 +213,9 @@ class RtpSource(LiveSource):
                     for unit in depacketizer.push(packet.payload, packet.timestamp,
                                                   packet.marker, lost_before):
                         data = prefix + unit.data if prefix else unit.data
-                        yield Unit(data, clock.extend(unit.timestamp), unit.damaged)
+                        tainted = unit.damaged or (tainted and not unit.keyframe)
+                        units += 1
+                        yield Unit(data, clock.extend(unit.timestamp), tainted)
                 self.counters.unsupported += depacketizer.unsupported
                 depacketizer.unsupported = 0
                 ready = []
@@ -213,6 +223,8 @@ class RtpSource(LiveSource):
                 if datagram is None:
                     ready = reorder.expire()
                     if not ready and time.monotonic() - last_heard >= timeout_s:
+                        if not units:
+                            raise self._no_video()
                         return
                     continue
                 last_heard = time.monotonic()
@@ -239,6 +251,13 @@ class RtpSource(LiveSource):
             return sock.recv(65536)
         except TimeoutError:
             return None
+
+    def _no_video(self) -> StreamError:
+        """Packets of the video's payload type came, but not one frame of video."""
+        codec = self.settings.codec.upper().replace("H", "H.")
+        return StreamError(
+            f"{self.name}: RTP packets of payload type {self.settings.payload_type} arrive "
+            f"but hold no {codec} video (audio, or another codec?)", self.format_hint)
 
     def _check_codec(self) -> None:
         seen = self.sniffer.looks_like()

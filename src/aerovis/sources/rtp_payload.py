@@ -5,7 +5,8 @@ H.264: single NAL units (types 1-23), STAP-A (24) and FU-A (28): what GStreamer'
 H.265: single NAL units, aggregation packets (48) and fragmentation units (49), without
 DONL fields (sprop-max-don-diff 0, as every live sender uses). An access unit ends at the
 marker bit, or when the RTP timestamp changes (the marker packet was lost). A unit that
-lost a packet is marked damaged, so the frame decoded from it is counted, not shown.
+lost a packet is marked damaged, so the frame decoded from it is counted, not shown (and
+so are the frames after it up to the next keyframe: they predict from the damaged one).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 
-from aerovis.sources.nal import START_CODE, CodecSniffer, h264_type, h265_type
+from aerovis.sources.nal import START_CODE, CodecSniffer, h264_type, h265_type, is_keyframe
 
 
 @dataclass(frozen=True, slots=True)
@@ -23,6 +24,8 @@ class AccessUnit:
     data: bytes
     timestamp: int
     damaged: bool
+    #: It holds an IDR (or H.265 IRAP) picture: decoding starts afresh from it.
+    keyframe: bool
 
 
 @dataclass
@@ -63,7 +66,9 @@ class Depacketizer:
         timestamp, self._timestamp = self._timestamp, None
         if not nals or timestamp is None:
             return []
-        return [AccessUnit(b"".join(START_CODE + nal for nal in nals), timestamp, damaged)]
+        keyframe = any(is_keyframe(self.codec, nal) for nal in nals)
+        return [AccessUnit(b"".join(START_CODE + nal for nal in nals), timestamp, damaged,
+                           keyframe)]
 
     def _add(self, nal: bytes) -> None:
         if nal:
