@@ -10,9 +10,14 @@ import subprocess
 import sys
 import threading
 import time
+from fractions import Fraction
+from pathlib import Path
 from typing import Any
 
+import av
 import pytest
+
+from conftest import CLIP
 
 
 def need(tool: str) -> str:
@@ -84,3 +89,33 @@ def file_run(path: str) -> list[dict[str, Any]]:
     result = subprocess.run([sys.executable, "-m", "aerovis", "detect", path, "-q"],
                             capture_output=True, text=True, check=True, timeout=300)
     return [json.loads(line) for line in result.stdout.splitlines()]
+
+
+def read_frames(path: Path) -> list:
+    """Every frame of a video, decoded."""
+    with av.open(str(path)) as container:
+        return [f.to_ndarray(format="bgr24") for f in container.decode(video=0)]
+
+
+def encode_clip(path: Path, codec: str, frames: int) -> Path:
+    """The first `frames` frames of the sample clip as an MP4 a drone's encoder could have
+    written: no B-frames, a keyframe a second."""
+    images = read_frames(CLIP)[:frames]
+    with av.open(str(path), "w") as container:
+        if codec == "h264":
+            stream = container.add_stream("libx264", rate=30, options={
+                "preset": "ultrafast", "tune": "zerolatency", "g": "30",
+                "x264-params": "scenecut=0"})
+        else:
+            stream = container.add_stream("libx265", rate=30, options={
+                "preset": "ultrafast", "x265-params":
+                "keyint=30:min-keyint=30:scenecut=0:bframes=0:log-level=error"})
+        stream.width, stream.height, stream.pix_fmt = 1280, 720, "yuv420p"
+        for number, image in enumerate(images):
+            frame = av.VideoFrame.from_ndarray(image, format="bgr24")
+            frame.pts, frame.time_base = number, Fraction(1, 30)
+            for packet in stream.encode(frame):
+                container.mux(packet)
+        for packet in stream.encode(None):
+            container.mux(packet)
+    return path

@@ -9,48 +9,22 @@ import socket
 import subprocess
 import threading
 import time
-from fractions import Fraction
 from pathlib import Path
 
-import av
 import pytest
 
 from conftest import CLIP, load_sample_script
-from live_tools import Aerovis, agreement, file_run, need
+from live_tools import Aerovis, agreement, encode_clip, file_run, need
 from udp_tools import free_udp_port
 
 SENDER = load_sample_script("udp_send")
 
 
-def _encode_clip(path: Path, codec: str, frames: int) -> Path:
-    """The first `frames` frames of the sample clip as an MP4 a drone's encoder could have
-    written: no B-frames, a keyframe a second."""
-    images = SENDER.read_frames(CLIP)[:frames]
-    with av.open(str(path), "w") as container:
-        if codec == "h264":
-            stream = container.add_stream("libx264", rate=30, options={
-                "preset": "ultrafast", "tune": "zerolatency", "g": "30",
-                "x264-params": "scenecut=0"})
-        else:
-            stream = container.add_stream("libx265", rate=30, options={
-                "preset": "ultrafast", "x265-params":
-                "keyint=30:min-keyint=30:scenecut=0:bframes=0:log-level=error"})
-        stream.width, stream.height, stream.pix_fmt = 1280, 720, "yuv420p"
-        for number, image in enumerate(images):
-            frame = av.VideoFrame.from_ndarray(image, format="bgr24")
-            frame.pts, frame.time_base = number, Fraction(1, 30)
-            for packet in stream.encode(frame):
-                container.mux(packet)
-        for packet in stream.encode(None):
-            container.mux(packet)
-    return path
-
-
 @pytest.fixture(scope="module")
 def clips(tmp_path_factory) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("rtp-clips")
-    return {"h264": _encode_clip(folder / "short-h264.mp4", "h264", 60),
-            "h265": _encode_clip(folder / "short-h265.mp4", "h265", 60)}
+    return {"h264": encode_clip(folder / "short-h264.mp4", "h264", 60),
+            "h265": encode_clip(folder / "short-h265.mp4", "h265", 60)}
 
 
 @pytest.fixture(scope="module")
