@@ -1,6 +1,6 @@
 """Glass-to-glass latency of `aerovis detect udp://...` on loopback, against a bare receiver.
 
-    python benchmarks/stream_latency.py [--seconds 10] [--soak 60]
+    python benchmarks/stream_latency.py [--seconds 10] [--soak 60] [--only udp|rtp|tcp]
 
 A sender process (samples/udp_send.py) streams the sample clip at 1280x720 and 30 frames/s,
 drawing each frame's number into its corner and logging when it sent it. In this process,
@@ -11,6 +11,12 @@ minus the bare receiver's. A third run with `--live every` counts how many of th
 arrive and how late the first one is (the probe's delay). The soak run streams for `--soak`
 seconds into a deliberately slow pipeline with the `latest` policy and prints latency and
 resident memory per interval.
+
+RTP (`rtp://`, as PX4 sends to QGroundControl): the sender is FFmpeg's RTP muxer (PyAV), the
+bare receiver FFmpeg's own RTP demuxer reading an SDP (decode only), aerovis its RtpSource.
+TCP (`tcp://`): samples/tcp_serve.py serves a raw H.264 stream and, for the AR.Drone's
+framing, PaVE frames; the bare receiver is FFmpeg's tcp:// protocol and H.264 demuxer on the
+raw stream (FFmpeg cannot read PaVE), aerovis its TcpSource on each.
 """
 
 from __future__ import annotations
@@ -34,6 +40,9 @@ from aerovis.pipeline.loader import load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import resolve_pipeline
 from aerovis.sinks.jsonl import encode_record
+from aerovis.sources.live import LiveSource
+from aerovis.sources.rtp import RtpSource
+from aerovis.sources.tcp import TcpSource
 from aerovis.sources.udp import DEMUXER_OPTIONS, UdpAddress, UdpSource
 
 REPO = Path(__file__).resolve().parents[1]
@@ -108,12 +117,14 @@ def bare_receiver(
 
 def aerovis_receiver(
     port: int, stream_format: str, seconds: float, pipeline: str, policy: str,
-    sample: Callable[[], None] = lambda: None,
+    sample: Callable[[], None] = lambda: None, source: LiveSource | None = None,
 ) -> list[tuple[int, float]]:
-    """The detect loop on a live source: (frame number, time its JSON line was written)."""
+    """The detect loop on a live source (default: UDP on `port`): (frame number, time its
+    JSON line was written)."""
     runner = PipelineRunner(load_pipeline_file(resolve_pipeline(pipeline)))
     # a generous timeout: a busy machine can take seconds to start the sender
-    source = UdpSource(f"udp://127.0.0.1:{port}", stream_format, policy, timeout_s=10)  # type: ignore[arg-type]
+    source = source or UdpSource(f"udp://127.0.0.1:{port}", stream_format, policy,  # type: ignore[arg-type]
+                                 timeout_s=10)
     deadline = time.time() + seconds
     source.should_stop = lambda: time.time() > deadline
     written: list[tuple[int, float]] = []
@@ -186,6 +197,134 @@ def measure(stream_format: str, seconds: float) -> None:
           f"{statistics.median(ours) - statistics.median(bare):+.1f} ms")
 
 
+def bare_container_receiver(container, seconds: float) -> list[tuple[int, float]]:
+    """Decode only, as the bare UDP receiver does, from an opened PyAV container."""
+    import av
+
+    stream = container.streams.video[0]
+    stream.thread_type, stream.thread_count = "SLICE", 1
+    stream.codec_context.flags |= int(av.codec.context.Flags.low_delay)
+    seen: list[tuple[int, float]] = []
+    deadline = time.time() + seconds
+    try:
+        for packet in container.demux(stream):
+            for picture in packet.decode():
+                seen.append((SENDER.read_mark(picture.to_ndarray(format="bgr24")), time.time()))
+            if time.time() > deadline:
+                break
+    except (av.error.ExitError, av.error.EOFError):
+        pass
+    container.close()
+    return seen
+
+
+def bare_rtp_receiver(port: int, seconds: float, folder: Path) -> list[tuple[int, float]]:
+    """FFmpeg's RTP demuxer from an SDP naming payload type 96 H.264 on `port`."""
+    import av
+
+    sdp = folder / "stream.sdp"
+    sdp.write_text("v=0\no=- 0 0 IN IP4 127.0.0.1\ns=-\nc=IN IP4 127.0.0.1\nt=0 0\n"
+                   f"m=video {port} RTP/AVP 96\na=rtpmap:96 H264/90000\n")
+    options = {**DEMUXER_OPTIONS, "protocol_whitelist": "file,udp,rtp"}
+    return bare_container_receiver(av.open(str(sdp), format="sdp", options=options,
+                                           timeout=(10, 2)), seconds)
+
+
+def bare_tcp_receiver(port: int, seconds: float) -> list[tuple[int, float]]:
+    """FFmpeg's tcp:// protocol and raw H.264 demuxer, connecting until the server is up."""
+    import av
+
+    deadline = time.time() + 20
+    while True:
+        try:
+            container = av.open(f"tcp://127.0.0.1:{port}", format="h264",
+                                options=dict(DEMUXER_OPTIONS), timeout=(10, 2))
+            return bare_container_receiver(container, seconds)
+        except av.error.ConnectionRefusedError:
+            if time.time() > deadline:
+                raise
+            time.sleep(0.05)
+
+
+def start_rtp_sender(port: int, count: int, log: Path) -> subprocess.Popen:
+    code = SENDER_SCRIPT.format(samples=str(REPO / "samples"),
+                                clip=str(REPO / "samples" / "red-obstacle.mp4"),
+                                url=f"rtp://127.0.0.1:{port}", fmt="rtp", fps=FPS,
+                                count=count, log=str(log))
+    return subprocess.Popen([sys.executable, "-c", code])
+
+
+def start_tcp_server(port: int, framing: str, count: int, log: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, str(REPO / "samples" / "tcp_serve.py"),
+         str(REPO / "samples" / "red-obstacle.mp4"), "--port", str(port), "--framing",
+         framing, "--frames", str(count), "--mark", "--log", str(log)],
+        stdout=subprocess.DEVNULL)
+
+
+def measure_protocol(protocol: str, seconds: float) -> None:
+    """RTP or TCP: the bare FFmpeg receiver, then aerovis (`latest`), then `every`; for TCP
+    also aerovis on PaVE frames."""
+    count = int(seconds * FPS)
+    runs = [("bare PyAV receiver", "bare", "raw"), ("aerovis source only", "source", "raw"),
+            ("aerovis", "latest", "raw"), ("aerovis --live every", "every", "raw")]
+    if protocol == "tcp":
+        runs += [("pave source only", "source", "pave"),
+                 ("aerovis --framing pave", "latest", "pave")]
+    results = {}
+    for name, policy, framing in runs:
+        port = free_port() if protocol == "rtp" else free_tcp_port()
+        with tempfile.TemporaryDirectory() as tmp:
+            log = Path(tmp) / "sent.json"
+            if protocol == "rtp":
+                sender = start_rtp_sender(port, count, log)
+            else:
+                sender = start_tcp_server(port, framing, count, log)
+            if policy == "bare":
+                got = (bare_rtp_receiver(port, seconds + 3, Path(tmp)) if protocol == "rtp"
+                       else bare_tcp_receiver(port, seconds + 3))
+            else:
+                live = "every" if policy == "every" else "latest"
+                source = (RtpSource(f"rtp://127.0.0.1:{port}", policy=live, timeout_s=10)
+                          if protocol == "rtp" else
+                          TcpSource(f"tcp://127.0.0.1:{port}", framing=framing, policy=live,
+                                    timeout_s=10))
+                got = (source_only(source, seconds + 3) if policy == "source" else
+                       aerovis_receiver(port, "", seconds + 3, "red-obstacle", live,
+                                        source=source))
+            sender.wait(timeout=seconds + 30)
+            results[name] = latencies_ms(got, log)
+            print(f"{protocol}: {name}: {arrival(got, log)}")
+    for name, values in results.items():
+        print(f"{protocol}: {name:<24} {describe(values)}")
+    bare = statistics.median(results["bare PyAV receiver"])
+    for name in ("aerovis source only", "aerovis", "pave source only",
+                 "aerovis --framing pave"):
+        if name in results:
+            print(f"{protocol}: added by {name}: median "
+                  f"{statistics.median(results[name]) - bare:+.1f} ms")
+
+
+def source_only(source: LiveSource, seconds: float) -> list[tuple[int, float]]:
+    """The live source's frames with no pipeline: what its receiver and decoder add."""
+    deadline = time.time() + seconds
+    source.should_stop = lambda: time.time() > deadline
+    seen: list[tuple[int, float]] = []
+    try:
+        for frame in source:
+            seen.append((SENDER.read_mark(frame.image), time.time()))
+    except StreamError:
+        if not seen:
+            raise
+    return seen
+
+
+def free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
 def resident_mib() -> float:
     with open("/proc/self/status") as status:
         line = next(line for line in status if line.startswith("VmRSS:"))
@@ -224,12 +363,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10)
     parser.add_argument("--soak", type=float, default=60)
+    parser.add_argument("--only", choices=("udp", "rtp", "tcp"), default=None,
+                        help="measure one protocol (the soak runs with udp only)")
     args = parser.parse_args()
     print(f"loopback, 1280x720 at {FPS} frames/s, {os.cpu_count()} cores, load average "
           f"{os.getloadavg()[0]:.1f}")
-    for stream_format in ("mpegts", "h264"):
-        measure(stream_format, args.seconds)
-    if args.soak > 0:
+    if args.only in (None, "udp"):
+        for stream_format in ("mpegts", "h264"):
+            measure(stream_format, args.seconds)
+    for protocol in ("rtp", "tcp"):
+        if args.only in (None, protocol):
+            measure_protocol(protocol, args.seconds)
+    if args.soak > 0 and args.only in (None, "udp"):
         soak(args.soak)
     print(f"load average at the end {os.getloadavg()[0]:.1f}")
 

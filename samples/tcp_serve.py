@@ -13,6 +13,7 @@ blocks in its top-left corner (see udp_send.py).
 from __future__ import annotations
 
 import argparse
+import json
 import socket
 import sys
 import threading
@@ -139,12 +140,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=None, help="default: the video once")
     parser.add_argument("--clients", type=int, default=1, help="clients served in turn")
     parser.add_argument("--mark", action="store_true", help="draw frame numbers")
+    parser.add_argument("--log", type=Path, default=None,
+                        help="write [frame number, time sent] of every frame here (JSON)")
     args = parser.parse_args(argv)
     server = Server(read_frames(args.video), args.port, args.framing, args.codec, args.fps,
                     args.frames, args.clients, args.mark, host=args.host)
     print(f"serving {args.video} on tcp://{args.host}:{server.port} ({args.framing})",
           flush=True)
     server.start().join()
+    if args.log is not None:
+        args.log.write_text(json.dumps(server.sent))
     print(f"sent {len(server.sent)} frames")
     return 0
 
