@@ -201,6 +201,8 @@ def test_a_sender_that_stops_and_returns(clips) -> None:
     assert code == 4, stderr
     assert "retrying in" in stderr and "back: receiving 1280x720 video" in stderr
     assert len(records) >= 110
+    times = [r["t"] for r in records]
+    assert times == sorted(times) and times[-1] > 4.0, "t goes on after the reconnect"
 
 
 def test_wrong_payload_type_is_named(clips) -> None:

@@ -8,6 +8,7 @@ share the reader thread, the policies and the counting of broken frames with UDP
 
 from __future__ import annotations
 
+import errno
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from fractions import Fraction
@@ -19,7 +20,7 @@ from aerovis.sources.nal import FFMPEG_NAME
 @dataclass(frozen=True, slots=True)
 class Unit:
     """One frame's coded bytes, its time in `time_base` units, and whether part of it was
-    lost on the way."""
+    lost on the way (no bytes: all of it)."""
 
     data: bytes
     pts: int | None
@@ -37,6 +38,10 @@ class _UnitPacket:
         self.is_corrupt = damaged
 
     def decode(self) -> list[Any]:
+        if self._packet is None:  # a frame lost whole: counted like one that fails
+            import av
+
+            raise av.error.InvalidDataError(errno.EINVAL, "frame lost in transit")
         return self._decoder.decode(self._packet)
 
 
@@ -89,6 +94,9 @@ class UnitContainer:
 
         decoder = self.streams.video[0].codec_context
         for unit in self._units:
+            if not unit.data:
+                yield _UnitPacket(decoder, None, True)
+                continue
             packet = av.Packet(unit.data)
             if unit.pts is not None:
                 packet.pts = unit.pts

@@ -107,6 +107,8 @@ class RtpSource(LiveSource):
         self.settings = settings or RtpSettings()
         self.counters = RtpCounters(SequenceCounters())
         self.sniffer = CodecSniffer()
+        #: When the first connection's first packet came: later ones continue its clock.
+        self._first_heard: float | None = None
         check_port_free(self.address)
 
     @property
@@ -148,6 +150,8 @@ class RtpSource(LiveSource):
                    counts.other_payload_types, "of a kind not read (STAP-B, MTAP, FU-B)":
                    counts.unsupported, "duplicated": seq.duplicates}
         notes += [f"RTP: ignored {n} packet(s) {what}" for what, n in ignored.items() if n]
+        if seq.restarts:
+            notes.append(f"RTP: the sender restarted its sequence {seq.restarts} time(s)")
         return notes
 
     # receiving ---------------------------------------------------------------------
@@ -195,7 +199,11 @@ class RtpSource(LiveSource):
         """Access units until the stream is quiet for `timeout_s`."""
         reorder = ReorderBuffer(counters=self.counters.sequence)
         depacketizer = Depacketizer(self.settings.codec)
-        clock = _ExtendedClock()
+        now = time.monotonic()
+        if self._first_heard is None:
+            self._first_heard = now
+        # `t` goes on after a reconnect: a new stream starts where the wall clock is
+        clock = _ExtendedClock(round((now - self._first_heard) * self.settings.clock_rate))
         prefix = b"".join(START_CODE + unit for unit in self.settings.parameter_sets)
         last_heard = time.monotonic()
         tainted = False  # a frame was damaged: the ones predicted from it are too
@@ -214,6 +222,10 @@ class RtpSource(LiveSource):
                                                   packet.marker, lost_before):
                         data = prefix + unit.data if prefix else unit.data
                         tainted = unit.damaged or (tainted and not unit.keyframe)
+                        if not unit.data:  # a frame lost whole, counted once video came
+                            if units:
+                                yield Unit(b"", None, True)
+                            continue
                         units += 1
                         yield Unit(data, clock.extend(unit.timestamp), tainted)
                 self.counters.unsupported += depacketizer.unsupported
@@ -272,9 +284,9 @@ class _ExtendedClock:
     """RTP timestamps (32 bits, wrapping, starting anywhere) as ticks since the first one;
     a sender that restarts continues from where the previous one stopped."""
 
-    def __init__(self) -> None:
+    def __init__(self, start_ticks: int = 0) -> None:
         self._last: int | None = None
-        self._ticks = 0
+        self._ticks = start_ticks
 
     def extend(self, timestamp: int) -> int:
         if self._last is not None:

@@ -18,6 +18,9 @@ from dataclasses import dataclass, field
 REORDER_WAIT_S = 0.03
 #: Packets held at most while waiting for a gap to fill.
 REORDER_MAX_PACKETS = 256
+#: A jump in sequence numbers larger than this (either way) is a sender that restarted
+#: with the same SSRC, not loss: the buffer starts over from it.
+RESTART_JUMP = 3000
 _HEADER = struct.Struct("!BBHII")
 
 
@@ -71,6 +74,7 @@ class SequenceCounters:
     reordered: int = 0
     late: int = 0
     duplicates: int = 0
+    restarts: int = 0
 
 
 @dataclass
@@ -95,6 +99,11 @@ class ReorderBuffer:
         if packet.ssrc != self._ssrc:  # a new sender (or one that restarted): start over
             self._ssrc, self._expected, self._held, self._gap_since = packet.ssrc, None, {}, None
         self.counters.received += 1
+        if self._expected is not None:
+            ahead = (packet.sequence - self._expected) & 0xFFFF
+            if RESTART_JUMP < ahead < 0x10000 - RESTART_JUMP:
+                self.counters.restarts += 1
+                self._expected, self._held, self._gap_since = None, {}, None
         if self._expected is None:
             self._expected = packet.sequence
         ahead = (packet.sequence - self._expected) & 0xFFFF

@@ -45,7 +45,10 @@ class Depacketizer:
         """Add one packet's payload; the access units it completes."""
         done: list[AccessUnit] = []
         if self._timestamp is not None and timestamp != self._timestamp:
-            done += self._finish()  # the previous frame's marker packet went missing
+            # The previous frame's marker packet went missing; the packets lost may have
+            # been its end (or this frame's start: both count as damaged).
+            self._damaged = self._damaged or lost_before
+            done += self._finish()
         self._timestamp = timestamp
         if lost_before:
             self._damaged = True
@@ -64,8 +67,8 @@ class Depacketizer:
         nals, self._nals = self._nals, []
         damaged, self._damaged = self._damaged, False
         timestamp, self._timestamp = self._timestamp, None
-        if not nals or timestamp is None:
-            return []
+        if timestamp is None or not (nals or damaged):
+            return []  # an empty unit that is damaged says a frame was lost whole
         keyframe = any(is_keyframe(self.codec, nal) for nal in nals)
         return [AccessUnit(b"".join(START_CODE + nal for nal in nals), timestamp, damaged,
                            keyframe)]
