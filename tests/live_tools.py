@@ -3,6 +3,7 @@ listens, and comparing its records with a file run of the same clip."""
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import shutil
@@ -85,7 +86,9 @@ def agreement(records: list[dict], file_records: list[dict], fps: float = 30.0,
     return same / len(records)
 
 
+@functools.lru_cache(maxsize=8)
 def file_run(path: str) -> list[dict[str, Any]]:
+    """The records of a file run with the default pipeline (once per path and session)."""
     result = subprocess.run([sys.executable, "-m", "aerovis", "detect", path, "-q"],
                             capture_output=True, text=True, check=True, timeout=300)
     return [json.loads(line) for line in result.stdout.splitlines()]

@@ -44,6 +44,7 @@ def test_pave_frames_as_the_ar_drone_sends_them(header_size: int, file_records) 
     code, records, stderr = _receive(server, "--framing", "pave")
     assert code == 4, stderr  # the drone stopped sending: a live stream ended
     assert "receiving 1280x720 video" in stderr and "Traceback" not in stderr
+    assert "the server closed the connection (the stream ended); --reconnect N" in stderr
     assert len(records) == 90, stderr
     assert records[0]["t"] == DRONE_CLOCK_MS / 1000
     assert records[1]["t"] == round((DRONE_CLOCK_MS + 33) / 1000, 3)

@@ -135,7 +135,7 @@ def detect(
     ),
     live: str | None = typer.Option(
         None, "--live",
-        help="Live udp:// input: `latest` (newest frame, skipped ones counted) or `every`.",
+        help="Live input: `latest` (newest frame, skipped ones counted) or `every`.",
     ),
     timeout: float = typer.Option(
         10.0, "--timeout", min=0.1, max=3600,

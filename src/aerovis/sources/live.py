@@ -81,6 +81,9 @@ class LiveSource:
         #: Why the sender could not be reached, when that is known (a TCP connection
         #: refused): said instead of "never started".
         self.unreachable: str | None = None
+        #: How the last connection ended, when the protocol knows (a TCP server that
+        #: closed it): said instead of "lost or ended (no video for S s)".
+        self.end_reason: str | None = None
 
     def open_stream(self, timeout_s: float) -> tuple[InputContainer | None, int]:
         """Open the stream: (container, 0) once FFmpeg recognises it, or (None, bytes that
@@ -315,6 +318,9 @@ class _Reader:
                 "check the address and that the sender serves video there; --reconnect N "
                 "retries, --timeout S waits longer",
             )
+        if ever_received and source.end_reason:
+            return StreamError(f"{source.name}: {source.end_reason}",
+                               "--reconnect N connects again when the sender is back")
         what = "was lost or ended" if ever_received else "never started"
         return StreamError(
             f"{source.name}: the stream {what} (no video for {source.timeout_s:g} s)",

@@ -122,12 +122,16 @@ class TcpSource(LiveSource):
                                           on_close=sock.close)
                 return container, 0  # type: ignore[return-value]
             self._check_raw(start)
-            reader = _SocketReader(sock, start, timeout_s, self.should_stop)
+            reader = _SocketReader(_Feed(sock, bytearray(start), timeout_s, self.should_stop,
+                                         self._server_closed))
             return av.open(reader, format=FFMPEG_NAME[self.codec],
                            options=dict(_DEMUXER_OPTIONS)), 0
         except BaseException:
             sock.close()
             raise
+
+    def _server_closed(self) -> None:
+        self.end_reason = "the server closed the connection (the stream ended)"
 
     # connecting and checking --------------------------------------------------------
     def _connect(self, deadline: float) -> socket.socket | None:
@@ -148,7 +152,7 @@ class TcpSource(LiveSource):
                                     f"TCP connections on {host}:{port})")
                 time.sleep(min(_RETRY_S, max(0.0, deadline - time.monotonic())))
                 continue
-            self.unreachable = None
+            self.unreachable = self.end_reason = None
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             return sock
         return None
@@ -204,7 +208,7 @@ class TcpSource(LiveSource):
     def _pave_units(self, sock: socket.socket, buffer: bytearray,
                     timeout_s: float) -> Iterator[Unit]:
         """One access unit per PaVE frame, with the drone's timestamp (ms) as its time."""
-        feed = _Feed(sock, buffer, timeout_s, self.should_stop)
+        feed = _Feed(sock, buffer, timeout_s, self.should_stop, self._server_closed)
         last_number: int | None = None
         damaged = False
         while feed.fill(MIN_HEADER_BYTES):
@@ -241,9 +245,11 @@ class _Feed:
     quiet for `timeout_s`, or the run stops."""
 
     def __init__(self, sock: socket.socket, buffer: bytearray, timeout_s: float,
-                 should_stop: Callable[[], bool]) -> None:
+                 should_stop: Callable[[], bool],
+                 on_closed: Callable[[], None] = lambda: None) -> None:
         self.sock, self.buffer, self.timeout_s, self.should_stop = (sock, buffer, timeout_s,
                                                                      should_stop)
+        self.on_closed = on_closed
         sock.settimeout(_POLL_S)
 
     def fill(self, size: int) -> bool:
@@ -256,8 +262,10 @@ class _Feed:
             except TimeoutError:
                 continue
             except OSError:
+                self.on_closed()
                 return False
             if not chunk:
+                self.on_closed()
                 return False
             self.buffer += chunk
             heard = time.monotonic()
@@ -274,9 +282,8 @@ class _SocketReader:
     """A file-like object over a socket for FFmpeg's demuxer: the peeked bytes first, then
     what arrives; end of file when the server closes or the stream is quiet."""
 
-    def __init__(self, sock: socket.socket, start: bytes, timeout_s: float,
-                 should_stop: Callable[[], bool]) -> None:
-        self._feed = _Feed(sock, bytearray(start), timeout_s, should_stop)
+    def __init__(self, feed: _Feed) -> None:
+        self._feed = feed
 
     def read(self, size: int = -1) -> bytes:
         buffer = self._feed.buffer
