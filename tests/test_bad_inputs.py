@@ -158,6 +158,8 @@ CASES: list[Case] = [
          "cannot listen on UDP port"),
     Case("detect: rtp unknown --codec", "detect rtp://@:{port} --codec vp8", 2,
          "unknown --codec 'vp8'; use h264 or h265"),
+    Case("detect: rtp payload type too large", "detect rtp://@:{port} --rtp-payload-type 200",
+         2, "Invalid value for '--rtp-payload-type'"),
     Case("detect: rtp --sdp missing", "detect rtp://@:{port} --sdp nosuch.sdp", 3,
          "cannot read --sdp nosuch.sdp"),
     Case("detect: rtp --sdp without video", "detect rtp://@:{port} --sdp x.yaml", 2,

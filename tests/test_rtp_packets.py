@@ -6,6 +6,8 @@ sniffer and the SDP reader."""
 from __future__ import annotations
 
 import base64
+import random
+import socket
 import struct
 
 import pytest
@@ -15,6 +17,9 @@ from aerovis.sources.nal import CodecSniffer
 from aerovis.sources.rtp_packets import NotRtp, ReorderBuffer, RtpPacket, parse_rtp
 from aerovis.sources.rtp_payload import Depacketizer
 from aerovis.sources.sdp import parse_sdp
+from aerovis.sources.tcp import TcpSource
+
+from conftest import load_sample_script
 
 SPS = bytes([0x67, 0x42, 0xC0, 0x1E, 0xDA, 0x02, 0x80])
 PPS = bytes([0x68, 0xCE, 0x3C, 0x80])
@@ -163,3 +168,40 @@ def test_sdp_of_audio_only_is_refused() -> None:
         parse_sdp("v=0\nm=audio 5004 RTP/AVP 0\n")
     with pytest.raises(UsageError, match="is VP8, which aerovis does not read"):
         parse_sdp("v=0\nm=video 5004 RTP/AVP 97\na=rtpmap:97 VP8/90000\n")
+
+
+def test_random_packets_never_break_the_receiver() -> None:
+    """Random payloads, sequence numbers and markers through the reorder buffer and both
+    depacketisers: no exception, and every access unit is Annex B or a lost-frame marker."""
+    rng = random.Random(5)
+    for codec in ("h264", "h265"):
+        buffer, depacketizer = ReorderBuffer(), Depacketizer(codec)
+        for i in range(3000):
+            payload = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 40)))
+            packet = RtpPacket(96, rng.random() < 0.2, (i + rng.randrange(-3, 4)) & 0xFFFF,
+                               3000 * (i // 7), 1, payload)
+            for ready, lost in buffer.push(packet, now=i * 0.001):
+                for unit in depacketizer.push(ready.payload, ready.timestamp, ready.marker,
+                                              lost):
+                    assert unit.data == b"" or unit.data.startswith(b"\x00\x00\x00\x01")
+
+
+def test_damaged_pave_headers_are_skipped_to_the_next_frame() -> None:
+    """Junk between PaVE frames (a damaged header): the parser finds the next signature,
+    counts the resync and marks the frame after it damaged."""
+    serve = load_sample_script("tcp_serve")
+    frames = [serve.pave_header(5, n, 1000 + 33 * n, 640, 360, n == 0) + bytes([n]) * 5
+              for n in range(6)]
+    stream = b"".join(frames[:3]) + b"PaVjunk!" * 3 + b"".join(frames[3:])
+    left, right = socket.socketpair()
+    try:
+        right.sendall(stream)
+        right.close()
+        source = TcpSource("tcp://127.0.0.1:5555", framing="pave", timeout_s=1)
+        units = list(source._pave_units(left, bytearray(), 1.0))
+    finally:
+        left.close()
+    assert [u.data for u in units] == [bytes([n]) * 5 for n in range(6)]
+    assert [u.pts for u in units] == [1000 + 33 * n for n in range(6)]
+    assert [u.damaged for u in units] == [False, False, False, True, False, False]
+    assert source.resyncs == 1 and source.end_reason is not None
