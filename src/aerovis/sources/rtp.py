@@ -233,6 +233,8 @@ class RtpSource(LiveSource):
                 ready = []
                 datagram = self._receive(sock, reorder, last_heard, timeout_s)
                 if datagram is None:
+                    if self.should_stop():
+                        return
                     ready = reorder.expire()
                     if not ready and time.monotonic() - last_heard >= timeout_s:
                         if not units:
