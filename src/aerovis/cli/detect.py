@@ -39,6 +39,7 @@ from aerovis.sinks.mavlink import MavlinkSink, is_mavlink
 from aerovis.sinks.udp import UdpSink
 from aerovis.sources.base import FrameSelection
 from aerovis.sources.resolve import StreamOptions, files_read, resolve_inputs
+from aerovis.sources.rtsp import TRANSPORTS
 from aerovis.sources.udp import POLICIES
 
 
@@ -78,7 +79,9 @@ def _stop_on_signals(flag: _StopFlag) -> Iterator[None]:
 
 def detect(
     inputs: list[str] = typer.Argument(
-        ..., metavar="INPUT", help="Video files, images, folders of images or quoted globs."
+        ..., metavar="INPUT",
+        help="Video files, images, folders of images, quoted globs, or live streams (udp://, "
+        "rtsp://, rtmp://: see the README).",
     ),
     pipeline: str = typer.Option(
         DEFAULT_PIPELINE, "--pipeline", "-p",
@@ -112,9 +115,14 @@ def detect(
     stream_format: str = typer.Option(
         "auto", "--format", help="Live udp:// input: auto, h264 (raw, Tello-style) or mpegts."
     ),
+    rtsp_transport: str = typer.Option(
+        "tcp", "--rtsp-transport",
+        help="rtsp:// input: tcp (RTP on the RTSP connection: passes Wi-Fi links, NAT and "
+        "firewalls) or udp (RTP on UDP ports of its own).",
+    ),
     live: str | None = typer.Option(
         None, "--live",
-        help="Live udp:// input: `latest` (newest frame, skipped ones counted) or `every`.",
+        help="Live input: `latest` (newest frame, skipped ones counted) or `every`.",
     ),
     timeout: float = typer.Option(
         10.0, "--timeout", min=0.1, max=3600,
@@ -177,8 +185,11 @@ def detect(
     selection = FrameSelection(start=start, stride=stride, max_frames=max_frames)
     if live is not None and live not in POLICIES:
         raise UsageError(f"unknown --live policy {live!r}", "use latest or every")
+    if rtsp_transport not in TRANSPORTS:
+        raise UsageError(f"unknown --rtsp-transport {rtsp_transport!r}", "use tcp or udp")
     stream = StreamOptions(stream_format=stream_format, policy=live or "latest",  # type: ignore[arg-type]
-                           timeout_s=timeout, reconnect=reconnect)
+                           timeout_s=timeout, reconnect=reconnect,
+                           rtsp_transport=rtsp_transport)  # type: ignore[arg-type]
     sources = resolve_inputs(inputs, selection, messages.warn, stream, status=messages.info)
     _check_distance_is_used(spec, distance_of, camera, messages)
     read = [*files_read(sources), *(p for p in (spec.path, calibration, distance_log) if p)]

@@ -37,6 +37,18 @@ POLICIES: tuple[str, ...] = ("latest", "every")
 EVERY_QUEUE_FRAMES = 64
 
 
+class StreamUnavailable(Exception):
+    """Raised by `LiveSource.open_stream` when this attempt cannot reach the stream but a
+    later one may (a camera still booting refuses connections; a publisher sent the wrong
+    stream key): the attempt counts as one that received nothing, `--reconnect` tries again,
+    and when no attempt is left the run ends (exit 4) with `reason` and `hint`."""
+
+    def __init__(self, reason: str, hint: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+        self.hint = hint
+
+
 @dataclass
 class _Slot:
     """What the reader hands to the consumer under the `latest` policy."""
@@ -56,6 +68,8 @@ class LiveSource:
     scheme = "live"
     #: The fix suggested when data arrives that does not decode.
     format_hint = "check what the sender sends"
+    #: The fix suggested when no video came for `--timeout` seconds.
+    silence_hint = "check the sender and the port; --reconnect N retries, --timeout S waits longer"
 
     def __init__(
         self, url: str, policy: Policy = "latest", timeout_s: float = 10.0, reconnect: int = 0,
@@ -88,6 +102,12 @@ class LiveSource:
 
     def expected_frames(self) -> int | None:
         return None
+
+    def frame_time(self, picture_time: float | None, since_start_s: float) -> float | None:
+        """A frame's `t`: the stream's own time; a stream without a clock (raw H.264) gets the
+        seconds since aerovis started listening. A protocol whose packets carry time (RTP,
+        FLV) returns None for a frame whose packet has none, rather than mix the clocks."""
+        return picture_time if picture_time is not None else since_start_s
 
     def __iter__(self) -> Iterator[Frame]:
         """Frames as the policy hands them over. `--start` skips the stream's first decoded
@@ -124,6 +144,11 @@ class _Reader:
                                         daemon=True)
         self._index = 0
         self._started = time.monotonic()
+        #: Why the last attempt could not reach the stream (a StreamUnavailable), if it could not.
+        self._unavailable: StreamUnavailable | None = None
+        #: Whether the last connection ended by the sender's end of stream or closing it
+        #: (RTSP, RTMP) rather than by silence.
+        self._sender_ended = False
 
     def start(self) -> None:
         self._thread.start()
@@ -204,8 +229,9 @@ class _Reader:
                 return
             attempts_left -= 1
             backoff = min(5.0, 0.5 * 2 ** (source.reconnect - attempts_left - 1))
-            source.status(f"lost {source.name}; retrying in {backoff:g} s "
-                          f"({attempts_left} retries left)")
+            what = (f"{source.name}: {self._unavailable.reason}" if self._unavailable
+                    else f"lost {source.name}")
+            source.status(f"{what}; retrying in {backoff:g} s ({attempts_left} retries left)")
             self._stop.wait(backoff)
 
     def _receive_once(self) -> bool:
@@ -216,9 +242,14 @@ class _Reader:
         timeout = source.timeout_s
         deadline = time.monotonic() + timeout
         container = None
+        self._unavailable = None
+        self._sender_ended = False
         while container is None:
             try:
                 container, arrived = source.open_stream(timeout)
+            except StreamUnavailable as unavailable:
+                self._unavailable = unavailable
+                return False
             except av.error.InvalidDataError:
                 # What arrived so far is no video FFmpeg can read (garbage, or a stream
                 # joined mid-way); keep listening until the deadline.
@@ -271,14 +302,16 @@ class _Reader:
                         source.status(f"resolution changed to {this_size[0]}x{this_size[1]}")
                     size = this_size
                     received = True
-                    seconds = picture.time
-                    if seconds is None:
-                        seconds = time.monotonic() - self._started
+                    seconds = source.frame_time(picture.time, time.monotonic() - self._started)
                     self._publish(Frame(source=source.name, index=self._index, t=seconds,
                                         image=image))
                     self._index += 1
+            else:
+                self._sender_ended = True  # the demuxer's end of stream: an RTSP BYE, FLV's end
         except av.error.ExitError:
             pass  # read timeout: the stream went quiet
+        except OSError:
+            self._sender_ended = True  # the connection closed: the sender ended (or the link broke)
         except av.error.FFmpegError:
             source.broken_frames += 1
         finally:
@@ -290,6 +323,10 @@ class _Reader:
         """Why the stream is over: lost (or ended: UDP has no end of stream, so a sender that
         stopped looks like a lost link), never started, or sent nothing that decodes."""
         source = self.source
+        if self._unavailable is not None:
+            lost = "the stream was lost, then " if ever_received else ""
+            return StreamError(f"{source.name}: {lost}{self._unavailable.reason}",
+                               self._unavailable.hint)
         if not ever_received and source.before_keyframe:
             packets, source.before_keyframe = source.before_keyframe, 0  # told here, not twice
             return StreamError(
@@ -297,10 +334,13 @@ class _Reader:
                 "packets): it is not video FFmpeg can decode, or no keyframe came",
                 source.format_hint,
             )
+        if ever_received and self._sender_ended:
+            return StreamError(f"{source.name}: the sender ended the stream (or the connection "
+                               "broke)", "--reconnect N waits for it again")
         what = "was lost or ended" if ever_received else "never started"
         return StreamError(
             f"{source.name}: the stream {what} (no video for {source.timeout_s:g} s)",
-            "check the sender and the port; --reconnect N retries, --timeout S waits longer",
+            source.silence_hint,
         )
 
     def _not_video(self, arrived: int = 0) -> StreamError:

@@ -12,6 +12,8 @@ from pathlib import Path
 from aerovis.errors import InputError, UsageError
 from aerovis.sources.base import FrameSelection, Source
 from aerovis.sources.images import ImageSequenceSource, is_image_path, natural_key
+from aerovis.sources.rtmp import RtmpSource
+from aerovis.sources.rtsp import RtspSource, RtspTransport
 from aerovis.sources.udp import Policy, StreamFormat, UdpSource
 from aerovis.sources.video import VideoSource, is_video_path
 
@@ -26,6 +28,8 @@ class StreamOptions:
     policy: Policy = "latest"
     timeout_s: float = 10.0
     reconnect: int = 0
+    #: `--rtsp-transport`: how an rtsp:// server sends its RTP packets.
+    rtsp_transport: RtspTransport = "tcp"
 
 
 def resolve_inputs(
@@ -44,11 +48,17 @@ def resolve_inputs(
             sources.append(UdpSource(text, stream.stream_format, stream.policy,
                                      stream.timeout_s, stream.reconnect, status, selection))
             continue
+        if text.startswith("rtsp://"):
+            sources.append(_rtsp_source(text, stream, status, selection))
+            continue
+        if text.startswith("rtmp://"):
+            sources.append(_rtmp_source(text, stream, status, selection))
+            continue
         if "://" in text:
             scheme = text.split("://", 1)[0]
             raise UsageError(
                 f"unsupported input {text!r}: {scheme}:// is not a source aerovis reads",
-                "give udp:// streams, video files, images, folders or globs",
+                "give udp://, rtsp:// or rtmp:// streams, video files, images, folders or globs",
             )
         path = Path(text)
         if path.is_dir():
@@ -66,6 +76,20 @@ def resolve_inputs(
         else:
             raise InputError(f"no such file or folder: {text}", "check the path")
     return sources
+
+
+def _rtsp_source(text: str, stream: StreamOptions, status: Callable[[str], None],
+                 selection: FrameSelection) -> RtspSource:
+    """`rtsp://[USER:PASSWORD@]HOST[:PORT]/PATH`: aerovis is the client of a camera's server."""
+    return RtspSource(text, stream.rtsp_transport, stream.policy, stream.timeout_s,
+                      stream.reconnect, status, selection)
+
+
+def _rtmp_source(text: str, stream: StreamOptions, status: Callable[[str], None],
+                 selection: FrameSelection) -> RtmpSource:
+    """`rtmp://@:PORT/APP/KEY`: aerovis is the server a drone's app publishes to."""
+    return RtmpSource(text, stream.policy, stream.timeout_s, stream.reconnect, status,
+                      selection)
 
 
 def _kind_of(path: Path) -> str:
