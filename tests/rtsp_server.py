@@ -35,12 +35,14 @@ def launch_line(args: argparse.Namespace) -> str:
     if args.audio_only:
         return ("( audiotestsrc is-live=true wave=sine ! audio/x-raw,rate=8000,channels=1 "
                 "! audioconvert ! rtpL16pay name=pay0 pt=97 )")
+    # No `config-interval`: GStreamer would insert SPS and PPS before every slice of a
+    # keyframe, and a decoder rightly takes each as the start of a new picture. The file's
+    # parameter sets go in the SDP; the relayed stream carries its own before each keyframe.
     if args.relay_udp:
         return (f"( udpsrc port={args.relay_udp} caps=video/x-h264,stream-format=byte-stream "
-                "! h264parse config-interval=-1 ! rtph264pay name=pay0 pt=96 "
-                "config-interval=-1 )")
-    return (f"( filesrc location={args.clip} ! qtdemux ! h264parse config-interval=-1 "
-            "! rtph264pay name=pay0 pt=96 config-interval=-1 )")
+                "! h264parse ! rtph264pay name=pay0 pt=96 )")
+    return (f"( filesrc location={args.clip} ! qtdemux ! h264parse "
+            "! rtph264pay name=pay0 pt=96 )")
 
 
 def require_basic_auth(server: GstRtspServer.RTSPServer, factory: GstRtspServer.RTSPMediaFactory,
