@@ -176,7 +176,7 @@ class RtspServer:
         self.stop()
 
 
-def publish(url: str, *inputs: str, attempts: int = 5) -> subprocess.CompletedProcess[str]:
+def publish(url: str, *inputs: str, attempts: int = 30) -> subprocess.CompletedProcess[str]:
     """`ffmpeg -re ... -f flv URL`, as a DJI app's custom RTMP stream pushes; tried again
     while the listener is not up yet (connection refused)."""
     for _ in range(attempts):
