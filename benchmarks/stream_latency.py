@@ -1,6 +1,6 @@
 """Glass-to-glass latency of `aerovis detect udp://...` on loopback, against a bare receiver.
 
-    python benchmarks/stream_latency.py [--seconds 10] [--soak 60]
+    python benchmarks/stream_latency.py [--seconds 10] [--soak 60] [--protocols rtsp,rtmp]
 
 A sender process (samples/udp_send.py) streams the sample clip at 1280x720 and 30 frames/s,
 drawing each frame's number into its corner and logging when it sent it. In this process,
@@ -11,6 +11,11 @@ minus the bare receiver's. A third run with `--live every` counts how many of th
 arrive and how late the first one is (the probe's delay). The soak run streams for `--soak`
 seconds into a deliberately slow pipeline with the `latest` policy and prints latency and
 resident memory per interval.
+
+RTSP: the sender's MPEG-TS goes to a real RTSP server (gst-rtsp-server, tests/rtsp_server.py
+run by the system python3, relaying a UDP port), which the bare receiver and aerovis read over
+RTSP/TCP in turn. RTMP: a publisher process pushes the marked frames as FLV to the bare
+receiver's, then aerovis's, RTMP listener. Both need the system packages the tests need.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from aerovis.pipeline.loader import load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import resolve_pipeline
 from aerovis.sinks.jsonl import encode_record
+from aerovis.sources.live import LiveSource
 from aerovis.sources.udp import DEMUXER_OPTIONS, UdpAddress, UdpSource
 
 REPO = Path(__file__).resolve().parents[1]
@@ -111,9 +117,17 @@ def aerovis_receiver(
     sample: Callable[[], None] = lambda: None,
 ) -> list[tuple[int, float]]:
     """The detect loop on a live source: (frame number, time its JSON line was written)."""
-    runner = PipelineRunner(load_pipeline_file(resolve_pipeline(pipeline)))
     # a generous timeout: a busy machine can take seconds to start the sender
     source = UdpSource(f"udp://127.0.0.1:{port}", stream_format, policy, timeout_s=10)  # type: ignore[arg-type]
+    return detect_live(source, seconds, pipeline, sample)
+
+
+def detect_live(
+    source: LiveSource, seconds: float, pipeline: str = "red-obstacle",
+    sample: Callable[[], None] = lambda: None,
+) -> list[tuple[int, float]]:
+    """`aerovis detect`'s loop on any live source: (frame number, time its line was written)."""
+    runner = PipelineRunner(load_pipeline_file(resolve_pipeline(pipeline)))
     deadline = time.time() + seconds
     source.should_stop = lambda: time.time() > deadline
     written: list[tuple[int, float]] = []
@@ -220,15 +234,194 @@ def soak(seconds: float) -> None:
                   f"RSS {max(memory) if memory else float('nan'):.0f} MiB")
 
 
+# RTSP and RTMP -------------------------------------------------------------------------------
+
+RTMP_SENDER_SCRIPT = """
+import json, sys, time
+from fractions import Fraction
+sys.path.insert(0, {samples!r})
+import av, udp_send
+frames = udp_send.read_frames(udp_send.Path({clip!r}))
+deadline = time.time() + 30
+while True:  # the listener may not be up yet
+    try:
+        container = av.open({url!r}, mode="w", format="flv")
+        break
+    except OSError:
+        if time.time() > deadline:
+            raise
+        time.sleep(0.1)
+stream = container.add_stream("libx264", rate={fps}, options={{
+    "preset": "ultrafast", "tune": "zerolatency", "g": "{fps}", "x264-params": "scenecut=0"}})
+stream.width, stream.height, stream.pix_fmt = 1280, 720, "yuv420p"
+sent, started = [], time.perf_counter()
+for number, image in zip(range({count}), udp_send._cycle(frames)):
+    picture = image.copy()
+    udp_send.draw_mark(picture, number)
+    pause = started + number / {fps} - time.perf_counter()
+    if pause > 0:
+        time.sleep(pause)
+    frame = av.VideoFrame.from_ndarray(picture, format="bgr24")
+    frame.pts, frame.time_base = number, Fraction(1, {fps})
+    for packet in stream.encode(frame):
+        container.mux(packet)
+    sent.append((number, time.time()))
+container.close()
+json.dump(sent, open({log!r}, "w"))
+"""
+
+
+def free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def decode_marks(container, seconds: float) -> list[tuple[int, float]]:
+    """The bare receiver's loop on an open container: (frame number, time decoded)."""
+    import av
+
+    stream = container.streams.video[0]
+    stream.thread_type, stream.thread_count = "SLICE", 1
+    stream.codec_context.flags |= int(av.codec.context.Flags.low_delay)
+    seen: list[tuple[int, float]] = []
+    deadline = time.time() + seconds
+    try:
+        for packet in container.demux(stream):
+            for picture in packet.decode():
+                seen.append((SENDER.read_mark(picture.to_ndarray(format="bgr24")), time.time()))
+            if time.time() > deadline:
+                break
+    except (av.error.ExitError, OSError):
+        pass  # quiet, or the sender closed the connection
+    container.close()
+    return seen
+
+
+class RtspRelay:
+    """gst-rtsp-server serving, at rtsp://127.0.0.1:PORT/live, the H.264 of the MPEG-TS that
+    arrives on a UDP port."""
+
+    def __init__(self, udp_port: int) -> None:
+        self.port = free_tcp_port()
+        self.url = f"rtsp://127.0.0.1:{self.port}/live"
+        self.process = subprocess.Popen(
+            ["/usr/bin/python3", str(REPO / "tests" / "rtsp_server.py"), "--port",
+             str(self.port), "--relay-udp", str(udp_port)], stdout=subprocess.PIPE, text=True)
+        assert self.process.stdout is not None
+        if self.process.stdout.readline().strip() != "ready":
+            raise SystemExit("the RTSP server did not start: see tests/rtsp_server.py")
+
+    def wait_until_served(self, timeout_s: float = 30) -> None:
+        """Until the server answers DESCRIBE: it prepares the stream from the first packets,
+        so it refuses clients (5XX) until the sender has started."""
+        import av
+
+        deadline = time.time() + timeout_s
+        while True:
+            try:
+                av.open(self.url, options={"rtsp_transport": "tcp"}, timeout=(5, 5)).close()
+                return
+            except av.error.FFmpegError:
+                if time.time() > deadline:
+                    raise
+                time.sleep(0.2)
+
+    def stop(self) -> None:
+        self.process.terminate()
+        self.process.wait(timeout=10)
+
+
+def measure_rtsp(seconds: float) -> None:
+    """The bare PyAV receiver and aerovis (RtspSource, TCP, `latest`) on the same relayed
+    stream, one after the other, each joining a stream already running."""
+    import av
+
+    from aerovis.sources.rtsp import DEMUXER_OPTIONS as RTSP_OPTIONS
+    from aerovis.sources.rtsp import RtspSource
+
+    count = int(seconds * FPS)
+    results = {}
+    for name in ("bare PyAV receiver", "aerovis"):
+        udp_port = free_port()
+        relay = RtspRelay(udp_port)
+        with tempfile.TemporaryDirectory() as tmp:
+            log = Path(tmp) / "sent.json"
+            sender = start_sender(udp_port, "mpegts", count, log)
+            try:
+                relay.wait_until_served()
+                if name == "aerovis":
+                    got = detect_live(RtspSource(relay.url, "tcp", "latest", timeout_s=10),
+                                      seconds + 3)
+                else:
+                    container = av.open(relay.url, options={**RTSP_OPTIONS,
+                                                            "rtsp_transport": "tcp"},
+                                        timeout=(10, 3))
+                    got = decode_marks(container, seconds + 3)
+                sender.wait(timeout=seconds + 30)
+            finally:
+                relay.stop()
+            results[name] = latencies_ms(got, log, after_s=2.0)
+            print(f"rtsp: {name}: {arrival(got, log)}")
+    report("rtsp", results)
+
+
+def measure_rtmp(seconds: float) -> None:
+    """A publisher pushing to the bare PyAV listener, then to aerovis (RtmpSource, `latest`)."""
+    import av
+
+    from aerovis.sources.rtmp import DEMUXER_OPTIONS as RTMP_OPTIONS
+    from aerovis.sources.rtmp import RtmpSource
+
+    count = int(seconds * FPS)
+    results = {}
+    for name in ("bare PyAV receiver", "aerovis"):
+        port = free_tcp_port()
+        url = f"rtmp://127.0.0.1:{port}/live/bench"
+        with tempfile.TemporaryDirectory() as tmp:
+            log = Path(tmp) / "sent.json"
+            code = RTMP_SENDER_SCRIPT.format(samples=str(REPO / "samples"),
+                                             clip=str(REPO / "samples" / "red-obstacle.mp4"),
+                                             url=url, fps=FPS, count=count, log=str(log))
+            sender = subprocess.Popen([sys.executable, "-c", code])
+            if name == "aerovis":
+                got = detect_live(RtmpSource(url, "latest", timeout_s=30), seconds + 5)
+            else:
+                container = av.open(url, format="flv", options=dict(RTMP_OPTIONS),
+                                    timeout=(30, 3))
+                got = decode_marks(container, seconds + 5)
+            sender.wait(timeout=seconds + 30)
+            results[name] = latencies_ms(got, log, after_s=2.0)
+            print(f"rtmp: {name}: {arrival(got, log)}")
+    report("rtmp", results)
+
+
+def report(protocol: str, results: dict[str, list[float]]) -> None:
+    """Latency from 2 s on (after the join or the probe) and what aerovis adds."""
+    for name, values in results.items():
+        print(f"{protocol}: {name:<20} from 2 s on: {describe(values)}")
+    bare, ours = results["bare PyAV receiver"], results["aerovis"]
+    print(f"{protocol}: added by aerovis: median "
+          f"{statistics.median(ours) - statistics.median(bare):+.1f} ms")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10)
     parser.add_argument("--soak", type=float, default=60)
+    parser.add_argument("--protocols", default="mpegts,h264,rtsp,rtmp",
+                        help="comma-separated: mpegts, h264 (UDP), rtsp, rtmp")
     args = parser.parse_args()
     print(f"loopback, 1280x720 at {FPS} frames/s, {os.cpu_count()} cores, load average "
           f"{os.getloadavg()[0]:.1f}")
+    protocols = args.protocols.split(",")
     for stream_format in ("mpegts", "h264"):
-        measure(stream_format, args.seconds)
+        if stream_format in protocols:
+            measure(stream_format, args.seconds)
+    if "rtsp" in protocols:
+        measure_rtsp(args.seconds)
+    if "rtmp" in protocols:
+        measure_rtmp(args.seconds)
     if args.soak > 0:
         soak(args.soak)
     print(f"load average at the end {os.getloadavg()[0]:.1f}")

@@ -7,11 +7,12 @@ the distribution, which a venv does not see):
     /usr/bin/python3 tests/rtsp_server.py --port 8554 --path /live --clip clip.mp4
     /usr/bin/python3 tests/rtsp_server.py --port 8554 --user pilot --password s3cret --clip c.mp4
     /usr/bin/python3 tests/rtsp_server.py --port 8554 --audio-only
-    /usr/bin/python3 tests/rtsp_server.py --port 8554 --relay-udp 5000   # raw H.264 in on UDP
+    /usr/bin/python3 tests/rtsp_server.py --port 8554 --relay-udp 5000   # MPEG-TS in on UDP
 
 `--clip` serves an MP4 file's H.264 track (each client from its start, paced in real time,
-then the end of stream); `--relay-udp PORT` serves the raw H.264 that arrives on a UDP port
-(one shared live stream: what a camera does); `--audio-only` serves a test tone and no video.
+then the end of stream); `--relay-udp PORT` serves the H.264 of the MPEG-TS that arrives on
+a UDP port (samples/udp_send.py sends it; one shared live stream: what a camera does);
+`--audio-only` serves a test tone and no video.
 The server prints "ready" on stdout once it listens, and stops on SIGTERM or SIGINT.
 """
 
@@ -39,8 +40,8 @@ def launch_line(args: argparse.Namespace) -> str:
     # keyframe, and a decoder rightly takes each as the start of a new picture. The file's
     # parameter sets go in the SDP; the relayed stream carries its own before each keyframe.
     if args.relay_udp:
-        return (f"( udpsrc port={args.relay_udp} caps=video/x-h264,stream-format=byte-stream "
-                "! h264parse ! rtph264pay name=pay0 pt=96 )")
+        return (f"( udpsrc port={args.relay_udp} caps=video/mpegts,systemstream=true "
+                "! tsdemux latency=0 ! h264parse ! rtph264pay name=pay0 pt=96 )")
     return (f"( filesrc location={args.clip} ! qtdemux ! h264parse "
             "! rtph264pay name=pay0 pt=96 )")
 
@@ -66,7 +67,7 @@ def main() -> int:
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--clip", help="an MP4 file with an H.264 track")
     source.add_argument("--relay-udp", type=int, metavar="PORT",
-                        help="serve the raw H.264 that arrives on this UDP port")
+                        help="serve the H.264 of the MPEG-TS arriving on this UDP port")
     source.add_argument("--audio-only", action="store_true")
     parser.add_argument("--user")
     parser.add_argument("--password")
