@@ -5,7 +5,9 @@ stream with no video, the wrong key or application, and a port already in use.""
 
 from __future__ import annotations
 
+import random
 import socket
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -145,6 +147,36 @@ def test_no_publisher_is_exit_4_after_the_timeout(cli) -> None:
         "1 s); no publisher connected: check the RTMP URL in the drone's app (this machine's "
         "address, the port, APP/KEY); --timeout S waits longer"]
     assert KEY not in result.stderr
+
+
+def test_a_connection_that_is_not_rtmp_is_refused_in_one_line(cli) -> None:
+    """Something connects and sends bytes that are no RTMP handshake (a port scanner, a
+    client of another protocol): the attempt fails, named as such, and the run ends."""
+    port = free_tcp_port()
+    stop = threading.Event()
+
+    def pester() -> None:
+        noise = random.Random(5)
+        while not stop.is_set():
+            try:
+                with socket.create_connection(("127.0.0.1", port), timeout=1) as connection:
+                    connection.sendall(bytes(noise.randrange(256) for _ in range(600)))
+                    time.sleep(0.3)
+            except OSError:
+                time.sleep(0.1)  # not listening yet
+
+    thread = threading.Thread(target=pester, daemon=True)
+    thread.start()
+    try:
+        result = cli("detect", f"rtmp://127.0.0.1:{port}/live/{KEY}", "--timeout", "10", "-q")
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+    assert result.code == 4
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        f"aerovis: error: rtmp://127.0.0.1:{port}/live/***: a publisher connected but its "
+        "stream could not be read"), result.stderr
 
 
 @pytest.fixture

@@ -121,6 +121,9 @@ class RtmpSource(LiveSource):
         self.name = self.listen.shown()
         check_port_free(self.listen)
 
+    def frame_time(self, picture_time: float | None, since_start_s: float) -> float | None:
+        return picture_time  # FLV stamps every packet; never mix in the wall clock
+
     def open_stream(self, timeout_s: float) -> tuple[InputContainer | None, int]:
         attempt = open_logged(self.listen.ffmpeg_url(), "flv", DEMUXER_OPTIONS, timeout_s)
         if attempt.timed_out:
