@@ -332,9 +332,9 @@ class RtspRelay:
         self.process.wait(timeout=10)
 
 
-def measure_rtsp(seconds: float) -> None:
-    """The bare PyAV receiver and aerovis (RtspSource, TCP, `latest`) on the same relayed
-    stream, one after the other, each joining a stream already running."""
+def measure_rtsp(seconds: float, transport: str = "tcp") -> None:
+    """The bare PyAV receiver and aerovis (RtspSource, `latest`) on the same relayed stream,
+    one after the other, each joining a stream already running; RTP over `transport`."""
     import av
 
     from aerovis.sources.rtsp import DEMUXER_OPTIONS as RTSP_OPTIONS
@@ -351,19 +351,19 @@ def measure_rtsp(seconds: float) -> None:
             try:
                 relay.wait_until_served()
                 if name == "aerovis":
-                    got = detect_live(RtspSource(relay.url, "tcp", "latest", timeout_s=10),
-                                      seconds + 3)
+                    got = detect_live(RtspSource(relay.url, transport, "latest",  # type: ignore[arg-type]
+                                                 timeout_s=10), seconds + 3)
                 else:
                     container = av.open(relay.url, options={**RTSP_OPTIONS,
-                                                            "rtsp_transport": "tcp"},
+                                                            "rtsp_transport": transport},
                                         timeout=(10, 3))
                     got = decode_marks(container, seconds + 3)
                 sender.wait(timeout=seconds + 30)
             finally:
                 relay.stop()
             results[name] = latencies_ms(got, log, after_s=2.0)
-            print(f"rtsp: {name}: {arrival(got, log)}")
-    report("rtsp", results)
+            print(f"rtsp/{transport}: {name}: {arrival(got, log)}")
+    report(f"rtsp/{transport}", results)
 
 
 def measure_rtmp(seconds: float) -> None:
@@ -409,8 +409,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10)
     parser.add_argument("--soak", type=float, default=60)
-    parser.add_argument("--protocols", default="mpegts,h264,rtsp,rtmp",
-                        help="comma-separated: mpegts, h264 (UDP), rtsp, rtmp")
+    parser.add_argument("--protocols", default="mpegts,h264,rtsp,rtsp-udp,rtmp",
+                        help="comma-separated: mpegts, h264 (UDP), rtsp (RTP over TCP), "
+                        "rtsp-udp, rtmp")
     args = parser.parse_args()
     print(f"loopback, 1280x720 at {FPS} frames/s, {os.cpu_count()} cores, load average "
           f"{os.getloadavg()[0]:.1f}")
@@ -420,6 +421,8 @@ def main() -> None:
             measure(stream_format, args.seconds)
     if "rtsp" in protocols:
         measure_rtsp(args.seconds)
+    if "rtsp-udp" in protocols:
+        measure_rtsp(args.seconds, "udp")
     if "rtmp" in protocols:
         measure_rtmp(args.seconds)
     if args.soak > 0:

@@ -220,3 +220,18 @@ def test_a_malformed_url_is_refused_without_showing_its_password(cli) -> None:
         "aerovis: error: malformed RTSP URL 'rtsp://pilot:***@127.0.0.1:99999/live': the "
         "port is not a number in 1..65535; write rtsp://HOST[:PORT]/PATH, with "
         "USER:PASSWORD@ before HOST if the camera asks"]
+
+
+@pytest.mark.parametrize(("url", "shown"), [
+    ("rtsp://admin:pa55@10.0.0.7:554/stream1", "rtsp://admin:***@10.0.0.7:554/stream1"),
+    ("rtsp://admin@10.0.0.7/live", "rtsp://admin@10.0.0.7/live"),  # no password to hide
+    ("rtsp://:only-pass@cam/live", "rtsp://:***@cam/live"),
+    ("rtsp://cam/live?user=a&password=xyz&channel=1",
+     "rtsp://cam/live?user=a&password=***&channel=1"),
+    ("rtsp://cam/live?token=abc", "rtsp://cam/live?token=***"),
+    ("rtsp://cam/live", "rtsp://cam/live"),
+])
+def test_credentials_are_masked_in_the_name(url: str, shown: str) -> None:
+    from aerovis.sources.rtsp import RtspSource
+
+    assert RtspSource(url).name == shown

@@ -22,7 +22,8 @@ _GLOB_CHARS = frozenset("*?[")
 
 @dataclass(frozen=True)
 class StreamOptions:
-    """How live `udp://` inputs are read (`--format`, `--live`, `--timeout`, `--reconnect`)."""
+    """How live inputs are read (`--format`, `--live`, `--timeout`, `--reconnect`,
+    `--rtsp-transport`)."""
 
     stream_format: StreamFormat = "auto"
     policy: Policy = "latest"

@@ -16,6 +16,7 @@ shows it as `***` and no message repeats the key a publisher sent.
 
 from __future__ import annotations
 
+import errno
 import ipaddress
 import re
 import socket
@@ -38,6 +39,8 @@ DEMUXER_OPTIONS: dict[str, str] = {"listen": "1", "flags": "low_delay", "probesi
                                    "analyzeduration": "100000"}
 _URL = re.compile(r"rtmp://(?P<host>@|\[[0-9A-Fa-f:.]+\]|[^:/?#@\[\]]*)(?::(?P<port>\d{1,5}))?"
                   r"/(?P<app>[A-Za-z0-9._~-]+)(?:/(?P<key>[A-Za-z0-9._~=+-]+))?/?")
+#: Errors of FFmpeg's bind: the port was taken since the check, or is not ours to take.
+_CANNOT_LISTEN = (errno.EADDRINUSE, errno.EACCES, errno.EADDRNOTAVAIL)
 _APP_MISMATCH = re.compile(r"App field don't match up: (?P<sent>.*) <-> ")
 _KEY_MISMATCH = re.compile(r"Unexpected stream .*, expecting ")
 
@@ -95,7 +98,7 @@ def check_port_free(listen: RtmpListen) -> None:
     try:
         probe.bind((listen.host or "0.0.0.0", listen.port))
     except OSError as exc:
-        hint = ("ports below 1024 need root: use 1935" if exc.errno == 13 else
+        hint = ("ports below 1024 need root: use 1935" if exc.errno == errno.EACCES else
                 "stop the program using it or pick another port")
         raise InputError(f"cannot listen on TCP port {listen.port}: {exc.strerror}",
                          hint) from None
@@ -130,7 +133,7 @@ class RtmpSource(LiveSource):
             return None, 0
         if attempt.container is None:
             error = attempt.error
-            if isinstance(error, OSError) and error.errno in (98, 13, 99):  # in use, denied
+            if isinstance(error, OSError) and error.errno in _CANNOT_LISTEN:
                 raise InputError(f"cannot listen on {self.name}: {error.strerror}",
                                  "stop the program using the port or pick another")
             raise StreamUnavailable(
