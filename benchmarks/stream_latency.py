@@ -1,6 +1,7 @@
 """Glass-to-glass latency of `aerovis detect udp://...` on loopback, against a bare receiver.
 
     python benchmarks/stream_latency.py [--seconds 10] [--soak 60] [--protocols rtsp,rtmp]
+        [--rounds 3]
 
 A sender process (samples/udp_send.py) streams the sample clip at 1280x720 and 30 frames/s,
 drawing each frame's number into its corner and logging when it sent it. In this process,
@@ -332,17 +333,23 @@ class RtspRelay:
         self.process.wait(timeout=10)
 
 
-def measure_rtsp(seconds: float, transport: str = "tcp") -> None:
+RECEIVERS = ("bare PyAV receiver", "aerovis", "aerovis, minimal pipeline")
+#: The pipeline of each aerovis receiver: the default's work, and next to none.
+PIPELINES = {"aerovis": "red-obstacle",
+             "aerovis, minimal pipeline": str(REPO / "benchmarks" / "minimal.yaml")}
+
+
+def measure_rtsp(seconds: float, transport: str = "tcp", rounds: int = 1) -> None:
     """The bare PyAV receiver and aerovis (RtspSource, `latest`) on the same relayed stream,
-    one after the other, each joining a stream already running; RTP over `transport`."""
+    in alternating rounds, each joining a stream already running; RTP over `transport`."""
     import av
 
     from aerovis.sources.rtsp import DEMUXER_OPTIONS as RTSP_OPTIONS
     from aerovis.sources.rtsp import RtspSource
 
     count = int(seconds * FPS)
-    results = {}
-    for name in ("bare PyAV receiver", "aerovis"):
+    results: dict[str, list[float]] = {name: [] for name in RECEIVERS}
+    for name in RECEIVERS * rounds:
         udp_port = free_port()
         relay = RtspRelay(udp_port)
         with tempfile.TemporaryDirectory() as tmp:
@@ -350,9 +357,9 @@ def measure_rtsp(seconds: float, transport: str = "tcp") -> None:
             sender = start_sender(udp_port, "mpegts", count, log)
             try:
                 relay.wait_until_served()
-                if name == "aerovis":
+                if name in PIPELINES:
                     got = detect_live(RtspSource(relay.url, transport, "latest",  # type: ignore[arg-type]
-                                                 timeout_s=10), seconds + 3)
+                                                 timeout_s=10), seconds + 3, PIPELINES[name])
                 else:
                     container = av.open(relay.url, options={**RTSP_OPTIONS,
                                                             "rtsp_transport": transport},
@@ -361,21 +368,22 @@ def measure_rtsp(seconds: float, transport: str = "tcp") -> None:
                 sender.wait(timeout=seconds + 30)
             finally:
                 relay.stop()
-            results[name] = latencies_ms(got, log, after_s=2.0)
+            results[name] += latencies_ms(got, log, after_s=2.0)
             print(f"rtsp/{transport}: {name}: {arrival(got, log)}")
     report(f"rtsp/{transport}", results)
 
 
-def measure_rtmp(seconds: float) -> None:
-    """A publisher pushing to the bare PyAV listener, then to aerovis (RtmpSource, `latest`)."""
+def measure_rtmp(seconds: float, rounds: int = 1) -> None:
+    """A publisher pushing to the bare PyAV listener, then to aerovis (RtmpSource, `latest`),
+    in alternating rounds."""
     import av
 
     from aerovis.sources.rtmp import DEMUXER_OPTIONS as RTMP_OPTIONS
     from aerovis.sources.rtmp import RtmpSource
 
     count = int(seconds * FPS)
-    results = {}
-    for name in ("bare PyAV receiver", "aerovis"):
+    results: dict[str, list[float]] = {name: [] for name in RECEIVERS}
+    for name in RECEIVERS * rounds:
         port = free_tcp_port()
         url = f"rtmp://127.0.0.1:{port}/live/bench"
         with tempfile.TemporaryDirectory() as tmp:
@@ -384,25 +392,28 @@ def measure_rtmp(seconds: float) -> None:
                                              clip=str(REPO / "samples" / "red-obstacle.mp4"),
                                              url=url, fps=FPS, count=count, log=str(log))
             sender = subprocess.Popen([sys.executable, "-c", code])
-            if name == "aerovis":
-                got = detect_live(RtmpSource(url, "latest", timeout_s=30), seconds + 5)
+            if name in PIPELINES:
+                got = detect_live(RtmpSource(url, "latest", timeout_s=30), seconds + 5,
+                                  PIPELINES[name])
             else:
                 container = av.open(url, format="flv", options=dict(RTMP_OPTIONS),
                                     timeout=(30, 3))
                 got = decode_marks(container, seconds + 5)
             sender.wait(timeout=seconds + 30)
-            results[name] = latencies_ms(got, log, after_s=2.0)
+            results[name] += latencies_ms(got, log, after_s=2.0)
             print(f"rtmp: {name}: {arrival(got, log)}")
     report("rtmp", results)
 
 
 def report(protocol: str, results: dict[str, list[float]]) -> None:
-    """Latency from 2 s on (after the join or the probe) and what aerovis adds."""
+    """Latency from 2 s on (after the join or the probe), all rounds, and what aerovis adds."""
     for name, values in results.items():
-        print(f"{protocol}: {name:<20} from 2 s on: {describe(values)}")
-    bare, ours = results["bare PyAV receiver"], results["aerovis"]
-    print(f"{protocol}: added by aerovis: median "
-          f"{statistics.median(ours) - statistics.median(bare):+.1f} ms")
+        values.sort()
+        print(f"{protocol}: {name:<26} from 2 s on: {describe(values)}")
+    bare = statistics.median(results["bare PyAV receiver"])
+    for name in PIPELINES:
+        print(f"{protocol}: added by {name}: median "
+              f"{statistics.median(results[name]) - bare:+.1f} ms")
 
 
 def main() -> None:
@@ -412,6 +423,8 @@ def main() -> None:
     parser.add_argument("--protocols", default="mpegts,h264,rtsp,rtsp-udp,rtmp",
                         help="comma-separated: mpegts, h264 (UDP), rtsp (RTP over TCP), "
                         "rtsp-udp, rtmp")
+    parser.add_argument("--rounds", type=int, default=1,
+                        help="alternating bare/aerovis rounds of the RTSP and RTMP cases")
     args = parser.parse_args()
     print(f"loopback, 1280x720 at {FPS} frames/s, {os.cpu_count()} cores, load average "
           f"{os.getloadavg()[0]:.1f}")
@@ -420,11 +433,11 @@ def main() -> None:
         if stream_format in protocols:
             measure(stream_format, args.seconds)
     if "rtsp" in protocols:
-        measure_rtsp(args.seconds)
+        measure_rtsp(args.seconds, "tcp", args.rounds)
     if "rtsp-udp" in protocols:
-        measure_rtsp(args.seconds, "udp")
+        measure_rtsp(args.seconds, "udp", args.rounds)
     if "rtmp" in protocols:
-        measure_rtmp(args.seconds)
+        measure_rtmp(args.seconds, args.rounds)
     if args.soak > 0:
         soak(args.soak)
     print(f"load average at the end {os.getloadavg()[0]:.1f}")
