@@ -235,3 +235,18 @@ def test_credentials_are_masked_in_the_name(url: str, shown: str) -> None:
     from aerovis.sources.rtsp import RtspSource
 
     assert RtspSource(url).name == shown
+
+
+def test_a_server_that_accepts_but_never_answers_is_exit_4_after_the_timeout(cli) -> None:
+    with socket.socket() as silent:
+        silent.bind(("127.0.0.1", 0))
+        silent.listen(4)  # connections are accepted by the kernel, and never answered
+        port = silent.getsockname()[1]
+        started = time.monotonic()
+        result = cli("detect", f"rtsp://127.0.0.1:{port}/live", "--timeout", "1", "-q")
+    assert result.code == 4
+    assert time.monotonic() - started < 15
+    assert result.stderr.splitlines() == [
+        f"aerovis: error: rtsp://127.0.0.1:{port}/live: the server at 127.0.0.1:{port} "
+        "accepted the connection but did not answer in 1 s; check the port and that the "
+        "camera's RTSP server runs; --timeout S waits longer, --reconnect N keeps trying"]

@@ -20,6 +20,7 @@ that is an attempt `--reconnect` repeats.
 from __future__ import annotations
 
 import re
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
@@ -122,14 +123,15 @@ class RtspSource(LiveSource):
 
     def open_stream(self, timeout_s: float) -> tuple[InputContainer | None, int]:
         options = {**DEMUXER_OPTIONS, "rtsp_transport": self.transport}
+        started = time.monotonic()
         attempt = open_logged(self.address.url, "rtsp", options, timeout_s)
         if attempt.container is not None:
             return attempt.container, 0
         if attempt.timed_out:
             return None, 0
-        raise self._refusal(attempt)
+        raise self._refusal(attempt, waited_out=time.monotonic() - started >= timeout_s)
 
-    def _refusal(self, attempt: OpenAttempt) -> Exception:
+    def _refusal(self, attempt: OpenAttempt, waited_out: bool) -> Exception:
         """The error for an open that failed: final for a server's refusal, an attempt to
         repeat for a server that cannot be reached."""
         import av
@@ -160,6 +162,11 @@ class RtspSource(LiveSource):
                 f"connection refused at {where}: no RTSP server listens there",
                 f"check the address and port (RTSP's default is {DEFAULT_PORT}) and that the "
                 "camera is on; --reconnect N keeps trying")
+        if waited_out:  # FFmpeg's read of the server's reply was cut by the timeout
+            return StreamUnavailable(
+                f"the server at {where} accepted the connection but did not answer in "
+                f"{self.timeout_s:g} s", "check the port and that the camera's RTSP server "
+                "runs; --timeout S waits longer, --reconnect N keeps trying")
         if isinstance(error, av.error.InvalidDataError):
             return StreamError(f"{self.name}: the server at {where} does not answer as an "
                                "RTSP server", "check the port and the scheme of the URL")
