@@ -1,6 +1,7 @@
 """Glass-to-glass latency of `aerovis detect udp://...` on loopback, against a bare receiver.
 
-    python benchmarks/stream_latency.py [--seconds 10] [--soak 60] [--only udp|rtp|tcp]
+    python benchmarks/stream_latency.py [--seconds 10] [--soak 60]
+        [--protocols mpegts,h264,rtp,tcp,rtsp,rtsp-udp,rtmp] [--rounds 3]
 
 A sender process (samples/udp_send.py) streams the sample clip at 1280x720 and 30 frames/s,
 drawing each frame's number into its corner and logging when it sent it. In this process,
@@ -17,6 +18,10 @@ bare receiver FFmpeg's own RTP demuxer reading an SDP (decode only), aerovis its
 TCP (`tcp://`): samples/tcp_serve.py serves a raw H.264 stream and, for the AR.Drone's
 framing, PaVE frames; the bare receiver is FFmpeg's tcp:// protocol and H.264 demuxer on the
 raw stream (FFmpeg cannot read PaVE), aerovis its TcpSource on each.
+RTSP: the sender's MPEG-TS goes to a real RTSP server (gst-rtsp-server, tests/rtsp_server.py
+run by the system python3, relaying a UDP port), which the bare receiver and aerovis read over
+RTSP/TCP in turn. RTMP: a publisher process pushes the marked frames as FLV to the bare
+receiver's, then aerovis's, RTMP listener. Both need the system packages the tests need.
 """
 
 from __future__ import annotations
@@ -121,10 +126,18 @@ def aerovis_receiver(
 ) -> list[tuple[int, float]]:
     """The detect loop on a live source (default: UDP on `port`): (frame number, time its
     JSON line was written)."""
-    runner = PipelineRunner(load_pipeline_file(resolve_pipeline(pipeline)))
     # a generous timeout: a busy machine can take seconds to start the sender
     source = source or UdpSource(f"udp://127.0.0.1:{port}", stream_format, policy,  # type: ignore[arg-type]
                                  timeout_s=10)
+    return detect_live(source, seconds, pipeline, sample)
+
+
+def detect_live(
+    source: LiveSource, seconds: float, pipeline: str = "red-obstacle",
+    sample: Callable[[], None] = lambda: None,
+) -> list[tuple[int, float]]:
+    """`aerovis detect`'s loop on any live source: (frame number, time its line was written)."""
+    runner = PipelineRunner(load_pipeline_file(resolve_pipeline(pipeline)))
     deadline = time.time() + seconds
     source.should_stop = lambda: time.time() > deadline
     written: list[tuple[int, float]] = []
@@ -320,6 +333,7 @@ def source_only(source: LiveSource, seconds: float) -> list[tuple[int, float]]:
 
 
 def free_tcp_port() -> int:
+    """A TCP port on loopback that nothing holds right now."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
@@ -359,22 +373,207 @@ def soak(seconds: float) -> None:
                   f"RSS {max(memory) if memory else float('nan'):.0f} MiB")
 
 
+# RTSP and RTMP -------------------------------------------------------------------------------
+
+RTMP_SENDER_SCRIPT = """
+import json, sys, time
+from fractions import Fraction
+sys.path.insert(0, {samples!r})
+import av, udp_send
+frames = udp_send.read_frames(udp_send.Path({clip!r}))
+deadline = time.time() + 30
+while True:  # the listener may not be up yet
+    try:
+        container = av.open({url!r}, mode="w", format="flv")
+        break
+    except OSError:
+        if time.time() > deadline:
+            raise
+        time.sleep(0.1)
+stream = container.add_stream("libx264", rate={fps}, options={{
+    "preset": "ultrafast", "tune": "zerolatency", "g": "{fps}", "x264-params": "scenecut=0"}})
+stream.width, stream.height, stream.pix_fmt = 1280, 720, "yuv420p"
+sent, started = [], time.perf_counter()
+for number, image in zip(range({count}), udp_send._cycle(frames)):
+    picture = image.copy()
+    udp_send.draw_mark(picture, number)
+    pause = started + number / {fps} - time.perf_counter()
+    if pause > 0:
+        time.sleep(pause)
+    frame = av.VideoFrame.from_ndarray(picture, format="bgr24")
+    frame.pts, frame.time_base = number, Fraction(1, {fps})
+    for packet in stream.encode(frame):
+        container.mux(packet)
+    sent.append((number, time.time()))
+container.close()
+json.dump(sent, open({log!r}, "w"))
+"""
+
+
+def decode_marks(container, seconds: float) -> list[tuple[int, float]]:
+    """The bare receiver's loop on an open container: (frame number, time decoded)."""
+    import av
+
+    stream = container.streams.video[0]
+    stream.thread_type, stream.thread_count = "SLICE", 1
+    stream.codec_context.flags |= int(av.codec.context.Flags.low_delay)
+    seen: list[tuple[int, float]] = []
+    deadline = time.time() + seconds
+    try:
+        for packet in container.demux(stream):
+            for picture in packet.decode():
+                seen.append((SENDER.read_mark(picture.to_ndarray(format="bgr24")), time.time()))
+            if time.time() > deadline:
+                break
+    except (av.error.ExitError, OSError):
+        pass  # quiet, or the sender closed the connection
+    container.close()
+    return seen
+
+
+class RtspRelay:
+    """gst-rtsp-server serving, at rtsp://127.0.0.1:PORT/live, the H.264 of the MPEG-TS that
+    arrives on a UDP port."""
+
+    def __init__(self, udp_port: int) -> None:
+        self.port = free_tcp_port()
+        self.url = f"rtsp://127.0.0.1:{self.port}/live"
+        self.process = subprocess.Popen(
+            ["/usr/bin/python3", str(REPO / "tests" / "rtsp_server.py"), "--port",
+             str(self.port), "--relay-udp", str(udp_port)], stdout=subprocess.PIPE, text=True)
+        assert self.process.stdout is not None
+        if self.process.stdout.readline().strip() != "ready":
+            raise SystemExit("the RTSP server did not start: see tests/rtsp_server.py")
+
+    def wait_until_served(self, timeout_s: float = 30) -> None:
+        """Until the server answers DESCRIBE: it prepares the stream from the first packets,
+        so it refuses clients (5XX) until the sender has started."""
+        import av
+
+        deadline = time.time() + timeout_s
+        while True:
+            try:
+                av.open(self.url, options={"rtsp_transport": "tcp"}, timeout=(5, 5)).close()
+                return
+            except av.error.FFmpegError:
+                if time.time() > deadline:
+                    raise
+                time.sleep(0.2)
+
+    def stop(self) -> None:
+        self.process.terminate()
+        self.process.wait(timeout=10)
+
+
+RECEIVERS = ("bare PyAV receiver", "aerovis", "aerovis, minimal pipeline")
+#: The pipeline of each aerovis receiver: the default's work, and next to none.
+PIPELINES = {"aerovis": "red-obstacle",
+             "aerovis, minimal pipeline": str(REPO / "benchmarks" / "minimal.yaml")}
+
+
+def measure_rtsp(seconds: float, transport: str = "tcp", rounds: int = 1) -> None:
+    """The bare PyAV receiver and aerovis (RtspSource, `latest`) on the same relayed stream,
+    in alternating rounds, each joining a stream already running; RTP over `transport`."""
+    import av
+
+    from aerovis.sources.rtsp import DEMUXER_OPTIONS as RTSP_OPTIONS
+    from aerovis.sources.rtsp import RtspSource
+
+    count = int(seconds * FPS)
+    results: dict[str, list[float]] = {name: [] for name in RECEIVERS}
+    for name in RECEIVERS * rounds:
+        udp_port = free_port()
+        relay = RtspRelay(udp_port)
+        with tempfile.TemporaryDirectory() as tmp:
+            log = Path(tmp) / "sent.json"
+            sender = start_sender(udp_port, "mpegts", count, log)
+            try:
+                relay.wait_until_served()
+                if name in PIPELINES:
+                    got = detect_live(RtspSource(relay.url, transport, "latest",  # type: ignore[arg-type]
+                                                 timeout_s=10), seconds + 3, PIPELINES[name])
+                else:
+                    container = av.open(relay.url, options={**RTSP_OPTIONS,
+                                                            "rtsp_transport": transport},
+                                        timeout=(10, 3))
+                    got = decode_marks(container, seconds + 3)
+                sender.wait(timeout=seconds + 30)
+            finally:
+                relay.stop()
+            results[name] += latencies_ms(got, log, after_s=2.0)
+            print(f"rtsp/{transport}: {name}: {arrival(got, log)}")
+    report(f"rtsp/{transport}", results)
+
+
+def measure_rtmp(seconds: float, rounds: int = 1) -> None:
+    """A publisher pushing to the bare PyAV listener, then to aerovis (RtmpSource, `latest`),
+    in alternating rounds."""
+    import av
+
+    from aerovis.sources.rtmp import DEMUXER_OPTIONS as RTMP_OPTIONS
+    from aerovis.sources.rtmp import RtmpSource
+
+    count = int(seconds * FPS)
+    results: dict[str, list[float]] = {name: [] for name in RECEIVERS}
+    for name in RECEIVERS * rounds:
+        port = free_tcp_port()
+        url = f"rtmp://127.0.0.1:{port}/live/bench"
+        with tempfile.TemporaryDirectory() as tmp:
+            log = Path(tmp) / "sent.json"
+            code = RTMP_SENDER_SCRIPT.format(samples=str(REPO / "samples"),
+                                             clip=str(REPO / "samples" / "red-obstacle.mp4"),
+                                             url=url, fps=FPS, count=count, log=str(log))
+            sender = subprocess.Popen([sys.executable, "-c", code])
+            if name in PIPELINES:
+                got = detect_live(RtmpSource(url, "latest", timeout_s=30), seconds + 5,
+                                  PIPELINES[name])
+            else:
+                container = av.open(url, format="flv", options=dict(RTMP_OPTIONS),
+                                    timeout=(30, 3))
+                got = decode_marks(container, seconds + 5)
+            sender.wait(timeout=seconds + 30)
+            results[name] += latencies_ms(got, log, after_s=2.0)
+            print(f"rtmp: {name}: {arrival(got, log)}")
+    report("rtmp", results)
+
+
+def report(protocol: str, results: dict[str, list[float]]) -> None:
+    """Latency from 2 s on (after the join or the probe), all rounds, and what aerovis adds."""
+    for name, values in results.items():
+        values.sort()
+        print(f"{protocol}: {name:<26} from 2 s on: {describe(values)}")
+    bare = statistics.median(results["bare PyAV receiver"])
+    for name in PIPELINES:
+        print(f"{protocol}: added by {name}: median "
+              f"{statistics.median(results[name]) - bare:+.1f} ms")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10)
     parser.add_argument("--soak", type=float, default=60)
-    parser.add_argument("--only", choices=("udp", "rtp", "tcp"), default=None,
-                        help="measure one protocol (the soak runs with udp only)")
+    parser.add_argument("--protocols", default="mpegts,h264,rtp,tcp,rtsp,rtsp-udp,rtmp",
+                        help="comma-separated: mpegts, h264 (UDP), rtp, tcp (raw and PaVE), "
+                        "rtsp (RTP over TCP), rtsp-udp, rtmp")
+    parser.add_argument("--rounds", type=int, default=1,
+                        help="alternating bare/aerovis rounds of the RTSP and RTMP cases")
     args = parser.parse_args()
     print(f"loopback, 1280x720 at {FPS} frames/s, {os.cpu_count()} cores, load average "
           f"{os.getloadavg()[0]:.1f}")
-    if args.only in (None, "udp"):
-        for stream_format in ("mpegts", "h264"):
+    protocols = args.protocols.split(",")
+    for stream_format in ("mpegts", "h264"):
+        if stream_format in protocols:
             measure(stream_format, args.seconds)
     for protocol in ("rtp", "tcp"):
-        if args.only in (None, protocol):
+        if protocol in protocols:
             measure_protocol(protocol, args.seconds)
-    if args.soak > 0 and args.only in (None, "udp"):
+    if "rtsp" in protocols:
+        measure_rtsp(args.seconds, "tcp", args.rounds)
+    if "rtsp-udp" in protocols:
+        measure_rtsp(args.seconds, "udp", args.rounds)
+    if "rtmp" in protocols:
+        measure_rtmp(args.seconds, args.rounds)
+    if args.soak > 0 and any(p in protocols for p in ("mpegts", "h264")):
         soak(args.soak)
     print(f"load average at the end {os.getloadavg()[0]:.1f}")
 

@@ -39,6 +39,7 @@ from aerovis.sinks.mavlink import MavlinkSink, is_mavlink
 from aerovis.sinks.udp import UdpSink
 from aerovis.sources.base import FrameSelection
 from aerovis.sources.resolve import StreamOptions, files_read, resolve_inputs
+from aerovis.sources.rtsp import TRANSPORTS
 from aerovis.sources.udp import POLICIES
 
 
@@ -79,8 +80,8 @@ def _stop_on_signals(flag: _StopFlag) -> Iterator[None]:
 def detect(
     inputs: list[str] = typer.Argument(
         ..., metavar="INPUT",
-        help="Video files, images, folders of images, quoted globs, or live udp://, rtp:// "
-        "or tcp:// streams.",
+        help="Video files, images, folders of images, quoted globs, or live streams (udp://, "
+        "rtp://, tcp://, rtsp://, rtmp://: see the README).",
     ),
     pipeline: str = typer.Option(
         DEFAULT_PIPELINE, "--pipeline", "-p",
@@ -132,6 +133,11 @@ def detect(
         "raw", "--framing",
         help="Live tcp:// input: raw (an H.264/H.265 byte stream) or pave (the AR.Drone "
         "2.0's PaVE frames, tcp://192.168.1.1:5555).",
+    ),
+    rtsp_transport: str = typer.Option(
+        "tcp", "--rtsp-transport",
+        help="rtsp:// input: tcp (RTP on the RTSP connection: passes Wi-Fi links, NAT and "
+        "firewalls) or udp (RTP on UDP ports of its own).",
     ),
     live: str | None = typer.Option(
         None, "--live",
@@ -198,9 +204,12 @@ def detect(
     selection = FrameSelection(start=start, stride=stride, max_frames=max_frames)
     if live is not None and live not in POLICIES:
         raise UsageError(f"unknown --live policy {live!r}", "use latest or every")
+    if rtsp_transport not in TRANSPORTS:
+        raise UsageError(f"unknown --rtsp-transport {rtsp_transport!r}", "use tcp or udp")
     stream = StreamOptions(stream_format=stream_format, policy=live or "latest",  # type: ignore[arg-type]
                            timeout_s=timeout, reconnect=reconnect, codec=codec,
-                           rtp_payload_type=rtp_payload_type, sdp=sdp, framing=framing)
+                           rtp_payload_type=rtp_payload_type, sdp=sdp, framing=framing,
+                           rtsp_transport=rtsp_transport)  # type: ignore[arg-type]
     sources = resolve_inputs(inputs, selection, messages.warn, stream, status=messages.info)
     _check_distance_is_used(spec, distance_of, camera, messages)
     read = [*files_read(sources),
