@@ -13,14 +13,17 @@ stages:
   - blur: {kind: median, kernel_px: 5}
   - gray
   - intensity_mask:
-      dark: {percentile: 25, factor: 0.6, weak_factor: 0.85}
+      # Glass that haze lifted above the dark threshold still stands out from a smooth wall
+      # around it (local); a dark brick does not stand out from the bricks around it.
+      dark: {percentile: 25, factor: 0.6, weak_factor: 0.85, local: {}}
       bright: {percentile: 95, offset: 0, factor: 1.1, weak_factor: 1.04}
   - morphology: {op: close, kernel_px: 7, shape: rect, iterations: 1}
   - morphology: {op: open, kernel_px: 5, shape: rect, iterations: 1}
-  - contours: {retrieval: external, min_area_px: 1500}
-  # Panes split by bars the mask missed become one window; its outline then grows from the
-  # glass to the outer edge of its frame where the frame is not already in the mask.
-  - merge_panes
+  - contours: {retrieval: external, min_area_px: 800}
+  # Panes split by bars the mask missed become one window (small panes are kept until then);
+  # its outline then grows from the glass to the outer edge of its frame where the frame is
+  # not already in the mask.
+  - merge_panes: {min_area_px: 1500}
   - frame_edges
   - polygon: {epsilon_fraction: 0.02, hull: false}
   - classify:

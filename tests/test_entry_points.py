@@ -89,12 +89,14 @@ def test_a_far_small_hole_survives_a_metric_threshold(cli, tmp_path: Path) -> No
     """0.2 m2 at 6 m is about 4500 px: a 7000 px threshold drops it, 0.1 m2 does not."""
     text = (REPO / "pipelines" / "entry-points.yaml").read_text()
     metric = tmp_path / "metric.yaml"
-    metric.write_text(text.replace("min_area_px: 1500", "min_area_px: 7000"))
+    contours = "contours: {retrieval: external, min_area_px: 800}"
+    assert contours in text
+    metric.write_text(text.replace(contours, "contours: {min_area_px: 7000}"))
     row = next(r for r in FACADES if r["file"] == "facades/plain-6m.jpg")
     hole_area = min(o["area_m2"] for o in row["objects"] if o["label"] == "hole")
     assert hole_area == 0.2
     fixed = cli("detect", SAMPLES / row["file"], "-p", metric, "-q").records[0]
-    metric.write_text(text.replace("min_area_px: 1500", "min_area_m2: 0.1"))
+    metric.write_text(text.replace(contours, "contours: {min_area_m2: 0.1}"))
     scaled = cli("detect", SAMPLES / row["file"], "-p", metric, "-c", CALIBRATION,
                  "--distance", "6", "-q").records[0]
     holes = [d for d in scaled["detections"] if d["label"] == "hole"]

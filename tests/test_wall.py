@@ -49,3 +49,35 @@ def test_too_few_sides_give_no_estimate() -> None:
     assert estimate_yaw_tan([], CAMERA) is None
     tall = np.array([[100, 100], [104, 100], [104, 400], [100, 400]], np.float32)
     assert estimate_yaw_tan([(tall, tall)], CAMERA) is None
+
+
+def _turned_windows() -> tuple[dict, list[np.ndarray]]:
+    row = next(r for r in FACADES if r["file"] == "facades/plain-yaw10-5m.jpg")
+    windows = [_outline(o) for o in row["objects"] if o["label"] == "window"]
+    assert len(windows) >= 2
+    return row, windows
+
+
+def test_one_skewed_outline_does_not_skew_the_wall() -> None:
+    """A window whose top side came out tilted (a frame found on part of it) is left out of
+    the estimate instead of dragging it off."""
+    row, windows = _turned_windows()
+    bad = windows[0].copy()
+    bad[1, 1] += 0.12 * (bad[1, 0] - bad[0, 0])  # the top right corner 12 % of the width low
+    estimate = estimate_yaw_tan([(w, w) for w in [bad, *windows[1:]]], CAMERA)
+    assert estimate is not None
+    assert math.degrees(math.atan(estimate)) == pytest.approx(row["yaw_deg"], abs=0.5)
+
+
+def test_a_rolled_camera_still_gives_the_walls_yaw() -> None:
+    """Camera roll tilts horizontal and vertical sides alike; the vertical sides measure it,
+    so the yaw is still the wall's."""
+    row, windows = _turned_windows()
+    roll = math.radians(1.5)
+    centre = np.array(CAMERA.principal_point(), np.float32)
+    turn = np.array([[math.cos(roll), -math.sin(roll)], [math.sin(roll), math.cos(roll)]],
+                    np.float32)
+    rolled = [((w - centre) @ turn.T + centre).astype(np.float32) for w in windows]
+    estimate = estimate_yaw_tan([(w, w) for w in rolled], CAMERA)
+    assert estimate is not None
+    assert math.degrees(math.atan(estimate)) == pytest.approx(row["yaw_deg"], abs=0.7)

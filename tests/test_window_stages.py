@@ -14,6 +14,7 @@ import pytest
 from aerovis.frame import Frame
 from aerovis.stages.base import FrameContext, StageSetup
 from aerovis.stages.contours import Contours, ContoursParams
+from aerovis.stages.filters import Gray, GrayParams
 from aerovis.stages.frames import FrameEdges, FrameEdgesParams, frame_step
 from aerovis.stages.intensity import IntensityMask, IntensityMaskParams
 from aerovis.stages.panes import MergePanes, MergePanesParams
@@ -178,12 +179,76 @@ def test_bright_factor_follows_the_exposure() -> None:
     assert ctx.mask[100, 300] == 0
 
 
+def _haze(image: np.ndarray, amount: float = 0.45) -> np.ndarray:
+    """The picture seen through haze: every pixel blended towards a pale airlight."""
+    return image * (1 - amount) + np.float32([205, 200, 192]) * amount
+
+
+def _dark_mask(image: np.ndarray, local: bool) -> np.ndarray:
+    gray = cv2.cvtColor(np.clip(image + 0.5, 0, 255).astype(np.uint8), cv2.COLOR_BGR2GRAY)
+    ctx = FrameContext(frame=Frame("t", 0, None, gray), image=gray, gray=gray)
+    dark = {"factor": 0.6, "weak_factor": 0.85, **({"local": {}} if local else {})}
+    IntensityMask(IntensityMaskParams(dark=dark), SETUP).process(ctx)
+    return ctx.mask
+
+
+def test_glass_lifted_by_haze_stands_out_from_a_smooth_wall() -> None:
+    """Haze lifts lightly reflecting glass above 0.6 of the wall: the global threshold loses
+    it; `local` finds it, out to the edge of the glass."""
+    image = _wall(np.random.default_rng(11))
+    _window(image, (200, 120, 200, 240), 12, (226, 229, 231), "none")
+    image[132:348, 212:388] += 45  # the glass reflects some sky
+    hazy = _haze(image)
+    assert not _dark_mask(hazy, local=False)[200:300, 250:350].any()
+    mask = _dark_mask(hazy, local=True)
+    glass = mask[120:360, 200:400] > 0
+    assert abs(int(glass.sum()) - 176 * 216) <= 0.03 * 176 * 216
+    assert not mask[:100].any() and not mask[380:].any()
+
+
+def test_a_dark_brick_does_not_stand_out_from_the_bricks_around_it() -> None:
+    """A brick burnt to 0.65 of its neighbours passes the weak threshold, and `local` leaves
+    it out: the bricks and joints around it vary as much."""
+    rng = np.random.default_rng(12)
+    image = _wall(rng, brick=True)
+    image[168:188, 250:326] *= 0.62  # one over-burnt brick, within a course
+    gray = cv2.cvtColor(np.clip(image + 0.5, 0, 255).astype(np.uint8), cv2.COLOR_BGR2GRAY)
+    reference = float(np.percentile(gray[::4, ::4], 25))
+    brick = float(np.median(gray[168:188, 250:326]))
+    assert 0.6 * reference < brick < 0.85 * reference  # weak, not dark
+    assert not _dark_mask(image, local=True)[168:188, 250:326].any()
+
+
+def test_small_panes_are_kept_until_merged_then_small_regions_dropped() -> None:
+    """Panes under the area limit join their window; a lone small region is dropped after."""
+    image = _wall(np.random.default_rng(13))
+    _window(image, (100, 100, 90, 80), 8, (226, 229, 231), "cross", bar_px=6)
+    image[300:330, 400:430] = GLASS  # a small dark patch of its own
+    ctx = _glass_regions(image)
+    assert len(ctx.contours) == 5
+    MergePanes(MergePanesParams(min_area_px=1500), SETUP).process(ctx)
+    (window,) = ctx.contours
+    assert window.bbox[0] < 110 and window.bbox[2] > 70
+
+
+@pytest.mark.parametrize(("channel", "expected"), [("luma", 98), ("max", 152), ("min", 62)])
+def test_gray_channels(channel: str, expected: int) -> None:
+    image = np.full((4, 4, 3), (62, 80, 152), np.uint8)  # red brick
+    ctx = FrameContext(frame=Frame("t", 0, None, image), image=image)
+    Gray(GrayParams(channel=channel), SETUP).process(ctx)
+    assert ctx.gray.shape == (4, 4) and abs(int(ctx.gray[0, 0]) - expected) <= 1
+
+
 BAD_PARAMS = [
     ("frame_edges: {max_frame_fraction: 2}", "max_frame_fraction"),
     ("frame_edges: {min_contrast_levels: 0}", "min_contrast_levels"),
     ("merge_panes: {max_gap_fraction: -0.1}", "max_gap_fraction"),
     ("merge_panes: {gap_px: 3}", "unknown key 'gap_px'"),
     ("intensity_mask: {bright: {factor: 1.1, weak_factor: 1.2}}", "weak_factor must be <="),
+    ("intensity_mask: {dark: {local: {}}}", "local needs weak_factor"),
+    ("intensity_mask: {dark: {weak_factor: 0.9, local: {ring_px: 0}}}", "ring_px"),
+    ("merge_panes: {min_area_px: -1}", "min_area_px"),
+    ("gray: {channel: value}", "channel"),
 ]
 
 

@@ -1,7 +1,7 @@
 """`blur` and `gray`: smoothing and grayscale conversion before edge detection.
 
 blur: Inputs image. Outputs image (a smoothed copy; the decoded frame is left untouched).
-gray: Inputs image. Outputs gray.
+gray: Inputs image. Outputs gray: luma, or the brightest or darkest of the three colours.
 Seed 001 blurs with a 9x9 Gaussian of sigma 1 before Canny.
 """
 
@@ -45,7 +45,12 @@ class Blur(Stage):
 
 
 class GrayParams(Params):
-    pass
+    channel: Literal["luma", "max", "min"] = Field(
+        "luma",
+        description="luma (the usual weighted sum), max (the brightest of B, G, R: HSV's "
+        "value, dark only where every colour is dark, as glass and interiors are and red or "
+        "yellow brick is not) or min (bright only where every colour is bright: white)",
+    )
 
 
 @register
@@ -57,4 +62,11 @@ class Gray(Stage):
     writes = ("gray",)
 
     def process(self, ctx: FrameContext) -> None:
-        ctx.gray = cv2.cvtColor(ctx.image, cv2.COLOR_BGR2GRAY)
+        p: GrayParams = self.params
+        image = ctx.image
+        if p.channel == "luma" or image.ndim == 2:
+            ctx.gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+        elif p.channel == "max":
+            ctx.gray = cv2.max(cv2.max(image[..., 0], image[..., 1]), image[..., 2])
+        else:
+            ctx.gray = cv2.min(cv2.min(image[..., 0], image[..., 1]), image[..., 2])

@@ -46,6 +46,11 @@ class MergePanesParams(Params):
         description="a bar differs from the wall around the pair by at least this (BGR "
         "distance); a strip of that wall between two windows does not",
     )
+    min_area_px: float | None = Field(
+        None, ge=0,
+        description="after merging, drop regions of this area or less, px^2 (so `contours` "
+        "can keep the small panes of a window until they are merged; null: keep all)",
+    )
 
 
 def _overlap(a0: int, a1: int, b0: int, b1: int) -> float:
@@ -174,7 +179,10 @@ class MergePanes(Stage):
         # Each group takes the place of its first pane; the other panes leave the list.
         first = {id(g[0]): g for g in groups}
         kept = {id(b) for b in others} | set(first)
-        ctx.contours = [
+        regions = [
             b if id(b) not in first or len(first[id(b)]) == 1 else merged(first[id(b)])
             for b in ctx.contours if id(b) in kept
         ]
+        if p.min_area_px is not None:
+            regions = [b for b in regions if b.area_px > p.min_area_px]
+        ctx.contours = regions
