@@ -36,5 +36,6 @@ stages:
   - metric_area:
       optional: true
       estimate_yaw_from: window
+      yaw_lines_min_fraction: 0.15
       drone: {width_m: 0.30, height_m: 0.15, margin_m: 0.05}
   - emit: {label: entry}

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 
 from aerovis.calibration import Calibration
-from aerovis.wall import densify, estimate_yaw_tan, polygon_area, to_wall
+from aerovis.wall import densify, estimate_yaw_tan, polygon_area, to_wall, wall_lines
 
 from conftest import SAMPLES, read_jsonl
 
@@ -81,3 +82,29 @@ def test_a_rolled_camera_still_gives_the_walls_yaw() -> None:
     estimate = estimate_yaw_tan([(w, w) for w in rolled], CAMERA)
     assert estimate is not None
     assert math.degrees(math.atan(estimate)) == pytest.approx(row["yaw_deg"], abs=0.7)
+
+
+@pytest.mark.parametrize("name", ["brick-yaw10-3m.jpg", "brick-yaw5-5m.jpg", "brick-4m.jpg",
+                                  "brick-bare-dark-3m.jpg"])
+def test_brick_courses_give_the_walls_yaw(name: str) -> None:
+    """The long horizontal joints of a brick wall, in the rendered pictures (dark included),
+    give its yaw without any window."""
+    row = next(r for r in FACADES if r["file"] == f"facades/{name}")
+    gray = cv2.imread(str(SAMPLES / row["file"]), cv2.IMREAD_GRAYSCALE)
+    lines = wall_lines(gray, 0.15 * gray.shape[1])
+    assert len(lines) >= 8
+    estimate = estimate_yaw_tan([], CAMERA, lines)
+    assert estimate is not None
+    assert math.degrees(math.atan(estimate)) == pytest.approx(row["yaw_deg"], abs=0.5)
+
+
+def test_a_plain_wall_has_no_lines_to_go_by() -> None:
+    gray = cv2.imread(str(SAMPLES / "facades" / "plain-bare-3m.jpg"), cv2.IMREAD_GRAYSCALE)
+    assert wall_lines(gray, 0.15 * gray.shape[1]) == []
+
+
+def test_an_outline_whose_uprights_lean_apart_is_left_out() -> None:
+    """One sheared window outline (its bottom right corner pulled sideways) would give a
+    wall tens of degrees off; it is no rectangle on the wall and gives no estimate."""
+    sheared = np.array([[800, 295], [980, 295], [1000, 533], [804, 518]], np.float32)
+    assert estimate_yaw_tan([(sheared, sheared)], CAMERA) is None

@@ -112,34 +112,48 @@ def _weighted_fit(design: np.ndarray, slopes: np.ndarray, lengths: np.ndarray
     return np.linalg.solve(normal, a.T @ (slopes * lengths))
 
 
-def estimate_yaw_tan(
-    shapes: Iterable[tuple[np.ndarray, np.ndarray]], calibration: Calibration
-) -> float | None:
-    """tan(yaw) from the sides of rectangles on the wall, given as (outline, quad).
+def _pair_solutions(design: np.ndarray, slopes: np.ndarray) -> np.ndarray:
+    """(tan yaw, roll) solved exactly from every pair of rows that separates the two (k x 2)."""
+    i, j = np.triu_indices(len(design), k=1)
+    a, b = design[i], design[j]
+    det = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    ok = np.abs(det) > 1e-9
+    a, b, det = a[ok], b[ok], det[ok]
+    si, sj = slopes[i][ok], slopes[j][ok]
+    yaw = (si * b[:, 1] - sj * a[:, 1]) / det
+    roll = (a[:, 0] * sj - b[:, 0] * si) / det
+    return np.column_stack([yaw, roll])
 
-    Horizontal sides tilt with their height in the picture by tan(yaw) (the lever), plus a
-    camera roll common to all sides, which the vertical sides measure on their own. Every
-    pair of sides proposes a (yaw, roll); the one that the most side length agrees with (no
-    side's ends more than OUTLIER_PX off) wins, and the sides that agree with it are fitted
-    together. One outline gone wrong does not skew the wall. None when the sides cannot
-    separate yaw from roll.
+
+#: At most this many of the longest sides or lines go into the pairwise search.
+MAX_SIDES = 48
+#: A level camera is likelier than a rolled one: the search counts a vertical side this long
+#: with no tilt, so two sheared sides of one bad outline cannot outvote the rest with a
+#: large roll; a camera really rolled is outvoted by its own sides.
+LEVEL_PRIOR_PX = 150.0
+
+
+def yaw_from_sides(sides: list[Side], calibration: Calibration) -> float | None:
+    """tan(yaw) from straight sides and lines that are horizontal or vertical on the wall.
+
+    Horizontal ones tilt with their height in the picture by tan(yaw) (the lever), plus a
+    camera roll common to all, which the vertical ones measure on their own. Every pair
+    proposes a (yaw, roll); the one that the most length agrees with (no side's ends more
+    than OUTLIER_PX off) wins, and the sides that agree with it are fitted together, so one
+    outline gone wrong does not skew the wall. None when the sides cannot separate yaw
+    from roll.
     """
-    sides = [side for outline, quad in shapes for side in fitted_sides(outline, quad)]
+    sides = sorted(sides, key=lambda side: -side.length_px)[:MAX_SIDES]
     if len(sides) < 2:
         return None
-    design, slopes, lengths = _side_rows(sides, calibration)
-    best, support = None, 0.0
-    for i in range(len(sides)):
-        for j in range(i + 1, len(sides)):
-            pair = np.array([i, j])
-            candidate = _weighted_fit(design[pair], slopes[pair], lengths[pair])
-            if candidate is None:
-                continue
-            agree = np.abs(design @ candidate - slopes) * lengths <= OUTLIER_PX
-            if lengths[agree].sum() > support:
-                best, support = agree, float(lengths[agree].sum())
-    if best is None:
+    level = Side(0.0, 0.0, 0.0, LEVEL_PRIOR_PX, False)
+    design, slopes, lengths = _side_rows([*sides, level], calibration)
+    candidates = _pair_solutions(design, slopes)
+    if not len(candidates):
         return None
+    stray_px = np.abs(candidates @ design.T - slopes[None, :]) * lengths[None, :]
+    support = ((stray_px <= OUTLIER_PX) * lengths[None, :]).sum(axis=1)
+    best = stray_px[int(np.argmax(support))] <= OUTLIER_PX
     solution = None
     for _ in range(2):  # refit on the sides that agree, then once more on the refit's
         solution = _weighted_fit(design[best], slopes[best], lengths[best])
@@ -154,6 +168,62 @@ def estimate_yaw_tan(
     # A wall seen at more than 45 degrees is not measured from one range reading anyway; such
     # an estimate comes from outlines that are not rectangles on the wall.
     return yaw_tan if abs(yaw_tan) <= 1.0 else None
+
+
+def estimate_yaw_tan(
+    shapes: Iterable[tuple[np.ndarray, np.ndarray]], calibration: Calibration,
+    lines: Iterable[Side] = (),
+) -> float | None:
+    """tan(yaw) from the sides of rectangles on the wall, given as (outline, quad), and any
+    straight `lines` of the wall (see yaw_from_sides). An outline whose two vertical sides
+    lean apart is no rectangle on the wall (turning the camera keeps both vertical) and is
+    left out."""
+    sides = []
+    for outline, quad in shapes:
+        own = fitted_sides(outline, quad)
+        upright = [side for side in own if not side.horizontal]
+        if len(upright) == 2:
+            lean = abs(upright[0].slope - upright[1].slope)
+            if lean * min(side.length_px for side in upright) > 2 * OUTLIER_PX:
+                continue
+        sides += own
+    return yaw_from_sides(sides + list(lines), calibration)
+
+
+#: Fewer long lines than this are things on the wall (a hole's broken side, a sill), not the
+#: courses of its texture, and say nothing reliable about the wall's yaw.
+MIN_WALL_LINES = 8
+
+
+def wall_lines(gray: np.ndarray, min_length_px: float) -> list[Side]:
+    """Long straight near-horizontal lines in a grayscale picture (brick courses, siding),
+    as Sides, or none when there are fewer than MIN_WALL_LINES.
+
+    Found on the picture stretched between its 1st and 99th percentiles (at most 8x, so a
+    dark or hazy picture gives the same lines and a plain wall's noise is not blown up),
+    from edges whose gradient is mostly vertical (a course's joints, not the head joints
+    between bricks, which would only slow the search); short gaps (a head joint, a drain
+    pipe) are bridged.
+    """
+    low, high = (float(v) for v in np.percentile(gray[::4, ::4], (1, 99)))
+    scale = min(8.0, 255.0 / max(high - low, 1.0))
+    stretched = cv2.GaussianBlur(cv2.convertScaleAbs(gray, alpha=scale, beta=-low * scale),
+                                 (5, 5), 0)
+    edges = cv2.Canny(stretched, 30, 90)
+    across = np.abs(cv2.Sobel(stretched, cv2.CV_16S, 0, 1))
+    along = np.abs(cv2.Sobel(stretched, cv2.CV_16S, 1, 0))
+    edges[across <= 2 * along] = 0
+    found = cv2.HoughLinesP(edges, 1, np.pi / 720, 100, minLineLength=min_length_px,
+                            maxLineGap=6)
+    if found is None:
+        return []
+    lines = []
+    for x0, y0, x1, y1 in found.reshape(-1, 4).astype(np.float64):
+        run, rise = x1 - x0, y1 - y0
+        if abs(run) > 5 * abs(rise):
+            lines.append(Side(float(rise / run), float((x0 + x1) / 2), float((y0 + y1) / 2),
+                              float(np.hypot(run, rise)), True))
+    return lines if len(lines) >= MIN_WALL_LINES else []
 
 
 def to_wall(points_px: np.ndarray, calibration: Calibration, distance_m: float,

@@ -8,7 +8,9 @@ square of the distance. A frame without a distance gets null metric fields.
 
 Outlines are measured on the wall plane (aerovis.wall): facing the wall that is exactly the
 pinhole formula; on a turned wall (`wall_yaw_deg`, or estimated from the frame's windows with
-`estimate_yaw_from`) it accounts for the depth changing across the picture.
+`estimate_yaw_from`, and from long horizontal lines of the wall with
+`yaw_lines_min_fraction`: brick courses give a wall without windows its yaw too) it accounts
+for the depth changing across the picture.
 
 `passable` asks whether the drone's cross-section plus margin fits inside the opening: the
 opening, drawn on the wall at 1 cm per pixel, eroded by that rectangle is not empty.
@@ -25,7 +27,7 @@ from pydantic import Field
 from aerovis.calibration import Calibration
 from aerovis.stages.base import FrameContext, Params, Stage, StageSetup, register
 from aerovis.stages.scale import WallScale, stage_calibration
-from aerovis.wall import estimate_yaw_tan, polygon_area, to_wall
+from aerovis.wall import estimate_yaw_tan, polygon_area, to_wall, wall_lines
 
 NO_DISTANCE = "no distance for the frame: metric fields are null"
 
@@ -49,6 +51,12 @@ class MetricAreaParams(Params):
     )
     estimate_yaw_from: str | None = Field(
         None, description="estimate the yaw per frame from regions with this label (4 vertices)"
+    )
+    yaw_lines_min_fraction: float | None = Field(
+        None, gt=0, le=1,
+        description="also estimate it from straight horizontal lines of the wall at least this "
+        "fraction of the frame width long (brick courses, siding, sills), found in the decoded "
+        "frame (null: off)",
     )
 
 
@@ -99,11 +107,18 @@ class MetricArea(Stage):
 
     def _yaw_tan(self, ctx: FrameContext, calibration: Calibration) -> float:
         p: MetricAreaParams = self.params
-        if p.estimate_yaw_from is not None:
+        if p.estimate_yaw_from is not None or p.yaw_lines_min_fraction is not None:
             shapes = [(b.points, b.approx) for b in ctx.contours
                       if b.label == p.estimate_yaw_from and b.approx is not None
                       and len(b.approx) == 4]
-            estimate = estimate_yaw_tan(shapes, calibration)
+            lines = []
+            if p.yaw_lines_min_fraction is not None:
+                # From the decoded frame: a blur before the mask wipes out mortar joints.
+                picture = ctx.frame.image
+                gray = cv2.cvtColor(picture, cv2.COLOR_BGR2GRAY) if picture.ndim == 3 \
+                    else picture
+                lines = wall_lines(gray, p.yaw_lines_min_fraction * gray.shape[1])
+            estimate = estimate_yaw_tan(shapes, calibration, lines)
             if estimate is not None:
                 return estimate
         return math.tan(math.radians(p.wall_yaw_deg))
