@@ -9,6 +9,7 @@ from pathlib import Path
 
 import cv2
 import jsonschema
+import pytest
 
 from aerovis.schemas import load_schema
 
@@ -124,3 +125,17 @@ def test_a_held_out_set_renders_from_its_own_seed_and_scores(tmp_path: Path) -> 
     openings = sum(len(row["objects"]) for row in facades)
     assert score["found"].endswith(f"/{openings}")
     assert score["false_on_bare_walls"] == 0
+
+
+def test_the_walls_yaw_is_estimated_on_every_shipped_facade(cli) -> None:
+    """metric_area's yaw, from the windows' sides and the brick courses, on every shipped
+    picture with openings (turned up to 10 degrees either way, facing, in field conditions)."""
+    for row in FACADES:
+        if not row["objects"] or row["file"].endswith("calibration-type1-1m.jpg"):
+            continue
+        result = cli("detect", SAMPLES / row["file"], "-p", "entry-points", "-c", CALIBRATION,
+                     "--distance", str(row["distance_m"]), "-q")
+        assert result.code == 0, result.stderr
+        yaws = {d["wall_yaw_deg"] for d in result.records[0]["detections"]}
+        assert len(yaws) == 1, row["file"]
+        assert yaws.pop() == pytest.approx(row["yaw_deg"], abs=1.5), row["file"]
