@@ -9,6 +9,7 @@ from pathlib import Path
 
 import cv2
 import jsonschema
+import pytest
 
 from aerovis.schemas import load_schema
 
@@ -89,12 +90,14 @@ def test_a_far_small_hole_survives_a_metric_threshold(cli, tmp_path: Path) -> No
     """0.2 m2 at 6 m is about 4500 px: a 7000 px threshold drops it, 0.1 m2 does not."""
     text = (REPO / "pipelines" / "entry-points.yaml").read_text()
     metric = tmp_path / "metric.yaml"
-    metric.write_text(text.replace("min_area_px: 1500", "min_area_px: 7000"))
+    contours = "contours: {retrieval: external, min_area_px: 800}"
+    assert contours in text
+    metric.write_text(text.replace(contours, "contours: {min_area_px: 7000}"))
     row = next(r for r in FACADES if r["file"] == "facades/plain-6m.jpg")
     hole_area = min(o["area_m2"] for o in row["objects"] if o["label"] == "hole")
     assert hole_area == 0.2
     fixed = cli("detect", SAMPLES / row["file"], "-p", metric, "-q").records[0]
-    metric.write_text(text.replace("min_area_px: 1500", "min_area_m2: 0.1"))
+    metric.write_text(text.replace(contours, "contours: {min_area_m2: 0.1}"))
     scaled = cli("detect", SAMPLES / row["file"], "-p", metric, "-c", CALIBRATION,
                  "--distance", "6", "-q").records[0]
     holes = [d for d in scaled["detections"] if d["label"] == "hole"]
@@ -122,3 +125,17 @@ def test_a_held_out_set_renders_from_its_own_seed_and_scores(tmp_path: Path) -> 
     openings = sum(len(row["objects"]) for row in facades)
     assert score["found"].endswith(f"/{openings}")
     assert score["false_on_bare_walls"] == 0
+
+
+def test_the_walls_yaw_is_estimated_on_every_shipped_facade(cli) -> None:
+    """metric_area's yaw, from the windows' sides and the brick courses, on every shipped
+    picture with openings (turned up to 10 degrees either way, facing, in field conditions)."""
+    for row in FACADES:
+        if not row["objects"] or row["file"].endswith("calibration-type1-1m.jpg"):
+            continue
+        result = cli("detect", SAMPLES / row["file"], "-p", "entry-points", "-c", CALIBRATION,
+                     "--distance", str(row["distance_m"]), "-q")
+        assert result.code == 0, result.stderr
+        yaws = {d["wall_yaw_deg"] for d in result.records[0]["detections"]}
+        assert len(yaws) == 1, row["file"]
+        assert yaws.pop() == pytest.approx(row["yaw_deg"], abs=1.5), row["file"]
