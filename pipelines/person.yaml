@@ -16,3 +16,9 @@ stages:
       confidence: 0.4
       nms_iou: 0.45
       proceed: true
+  # Seed 001's Proceed, debounced: a `proceed` event turns true once someone has been seen in
+  # 3 frames running and false once nobody has been seen for 1 s (the per-frame `proceed`
+  # field above stays as it is).
+  - events:
+      rules:
+        - {event: flag, name: proceed, label: person, for_frames: 3, clear_for_s: 1.0}

@@ -1,20 +1,23 @@
-# Red obstacles with identities, motion and decisions: today's red-obstacle stages (every
-# region kept, not only the largest), then tracks, time to contact, steering offsets and
-# events. `aerovis detect flight.mp4 -p red-obstacle-track --events-only` prints only what
-# changed; add `--out mavlink:udpout:HOST:PORT --mavlink-target obstacle` for a flight
-# controller.
+# Every red obstacle in view, with identities, motion and decisions: the detection stages of
+# the default `red-obstacle` (tests/test_shipped_tracks.py checks that they stay the same),
+# keeping every region instead of only the largest, then the default's tracks, time to
+# contact, steering offsets and events. `aerovis detect flight.mp4 -p red-obstacle-track
+# --events-only` prints only what changed; add `--out mavlink:udpout:HOST:PORT
+# --mavlink-target obstacle` for a flight controller.
 version: 1
 name: red-obstacle-track
-description: Red obstacles with track ids, ttc_s, offsets and appeared/approach/cleared events.
+description: Every red obstacle (default detection, all regions) with track ids, ttc_s, offsets and events.
 stages:
-  - hsv_mask:
-      ranges:
-        - [[0, 100, 20], [5, 255, 255]]
-        - [[175, 100, 20], [179, 255, 255]]
-  - morphology: {op: erode, kernel_px: 3, iterations: 2}
-  - morphology: {op: dilate, kernel_px: 3, iterations: 2}
+  - normalize_light: {}
+  - hsv_hysteresis:
+      strong: [[[170, 170, 110], [3, 255, 255]]]
+      weak: [[[165, 100, 40], [7, 255, 255]]]
+      min_strong_px: 4
+      min_strong_share: 0.4
+      max_grow_px: 4
+  - morphology: {op: open, kernel_px: 3, iterations: 1}
   - contours: {retrieval: external, keep: all}
-  - enclosing_circle: {min_radius_px: 10, center: centroid}
+  - enclosing_circle: {min_radius_of_width: 0.0025, center: centroid}
   - emit: {label: obstacle}
   - track: {min_hits: 3, max_age_frames: 15}
   - time_to_contact: {window_s: 1.0}

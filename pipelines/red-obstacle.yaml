@@ -23,3 +23,14 @@ stages:
   - contours: {retrieval: external, keep: largest}
   - enclosing_circle: {min_radius_of_width: 0.0025, center: centroid}
   - emit: {label: obstacle}
+  # What the obstacle does, after the detection stages above (which this part leaves as it
+  # finds them: every detection is still reported, `track_id` null until 3 hits): a track id,
+  # time to contact, steering offsets, and appeared / approach / cleared events.
+  - track: {min_hits: 3, max_age_frames: 15}
+  - time_to_contact: {window_s: 1.0}
+  - steering: {}
+  - events:
+      rules:
+        - {event: appeared, label: obstacle, for_frames: 3}
+        - {event: approach, label: obstacle, ttc_s_below: 2.0, for_frames: 3}
+        - {event: cleared, label: obstacle, for_s: 0.5}

@@ -44,6 +44,18 @@ def read_jsonl(path: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
+def frame_lines(text: str) -> list[dict[str, Any]]:
+    """The frame records of JSON-lines output, without the event records (lines with an
+    `event` key) that follow some of them."""
+    records = (json.loads(line) for line in text.splitlines() if line.strip())
+    return [r for r in records if "event" not in r]
+
+
+def read_frames(path: Path) -> list[dict[str, Any]]:
+    """The frame records of a JSON-lines file (see `frame_lines`)."""
+    return frame_lines(path.read_text())
+
+
 @dataclass
 class CliResult:
     code: int
@@ -53,6 +65,11 @@ class CliResult:
     @property
     def records(self) -> list[dict[str, Any]]:
         return [json.loads(line) for line in self.stdout.splitlines()]
+
+    @property
+    def frames(self) -> list[dict[str, Any]]:
+        """The frame records, without the event records that follow some of them."""
+        return [r for r in self.records if "event" not in r]
 
 
 @pytest.fixture

@@ -34,7 +34,7 @@ def _score(records: list[dict[str, Any]], truth: list[dict[str, Any]]) -> dict[s
 def test_default_pipeline_finds_the_obstacle_in_the_clip(cli, clip_truth) -> None:
     result = cli("detect", CLIP, "-q")
     assert result.code == 0, result.stderr
-    records = result.records
+    records = result.frames
     assert [r["frame"] for r in records] == [t["frame"] for t in clip_truth]
     score = _score(records, clip_truth)
     assert score["absent_frames"] >= 20
@@ -45,14 +45,14 @@ def test_default_pipeline_finds_the_obstacle_in_the_clip(cli, clip_truth) -> Non
 
 
 def test_times_follow_the_clip_clock(cli, clip_truth) -> None:
-    records = cli("detect", CLIP, "-q", "--max-frames", "40").records
+    records = cli("detect", CLIP, "-q", "--max-frames", "40").frames
     for record, expected in zip(records, clip_truth, strict=False):
         assert abs(record["t"] - expected["t"]) < 1e-3
 
 
 def test_default_pipeline_on_the_still_images(cli) -> None:
     truth = {t["file"]: t for t in read_jsonl(IMAGES_TRUTH)}
-    records = cli("detect", IMAGES, "-q").records
+    records = cli("detect", IMAGES, "-q").frames
     assert len(records) == len(truth)
     for record in records:
         expected = truth[str(record["source"]).split("samples/", 1)[1]]

@@ -30,7 +30,15 @@ from aerovis.annotate.colours import label_colour
 from aerovis.annotate.overlay import Style, draw_record
 from aerovis.sinks.background import BackgroundWorker
 
-from conftest import CLIP, IMAGES, load_sample_script, read_jsonl, run_process
+from conftest import (
+    CLIP,
+    IMAGES,
+    frame_lines,
+    load_sample_script,
+    read_frames,
+    read_jsonl,
+    run_process,
+)
 from udp_tools import Receiver
 
 #: A pixel counts as drawn when a channel moved by more than this between input and output.
@@ -93,7 +101,7 @@ def annotated_clip(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path
 
 def test_annotated_mp4_has_every_frame_at_the_input_size_and_rate(annotated_clip) -> None:
     records_path, video = annotated_clip
-    records = read_jsonl(records_path)
+    records = read_frames(records_path)
     with av.open(str(video)) as container, av.open(str(CLIP)) as source:
         stream, original = container.streams.video[0], source.streams.video[0]
         assert stream.codec_context.name == "h264"
@@ -104,7 +112,7 @@ def test_annotated_mp4_has_every_frame_at_the_input_size_and_rate(annotated_clip
 
 def test_drawn_pixels_lie_on_each_detection_and_nowhere_else(annotated_clip) -> None:
     records_path, video = annotated_clip
-    records = read_jsonl(records_path)
+    records = read_frames(records_path)
     annotated, original = _decode(str(video)), _decode(str(CLIP))
     assert len(annotated) == len(records) == len(original)
     with_detections = [i for i, r in enumerate(records) if r["detections"]]
@@ -177,7 +185,7 @@ def test_annotate_command_writes_only_frames_with_records(cli, tmp_path: Path) -
                "-q").code == 0
     # The record's source written another way (an absolute path) still matches.
     assert cli("annotate", CLIP.resolve(), records_path, "-o", video, "-q").code == 0
-    records = read_jsonl(records_path)
+    records = read_frames(records_path)
     annotated, original = _decode(str(video)), _decode(str(CLIP))
     assert len(annotated) == len(records) == 13
     for frame, record in zip(annotated, records, strict=True):
@@ -413,7 +421,7 @@ def test_aerovis_itself_receives_the_annotated_stream_live(tmp_path: Path) -> No
     stdout, stderr = receiver.communicate(timeout=60)
     assert sender.returncode == 0, sender.stderr
     assert receiver.returncode == 0, stderr
-    records = [json.loads(line) for line in stdout.splitlines()]
+    records = frame_lines(stdout)
     assert len(records) == 10
     # The red obstacle is still found in the annotated frames the stream carried.
     assert sum(bool(r["detections"]) for r in records) >= 7
@@ -439,7 +447,7 @@ def test_a_live_input_is_recorded_into_an_annotated_mp4(tmp_path: Path) -> None:
     stdout, stderr = process.communicate(timeout=60)
     sender.join(timeout=30)
     assert process.returncode == 0, stderr
-    records = [json.loads(line) for line in stdout.splitlines()]
+    records = frame_lines(stdout)
     decoded = _decode(str(video))
     assert len(decoded) == len(records) == 20
     assert decoded[0].shape == (720, 1280, 3)
@@ -452,7 +460,7 @@ def test_a_truncated_video_still_gives_a_complete_mp4(cli, tmp_path: Path) -> No
     out, video = tmp_path / "cut.jsonl", tmp_path / "seen.mp4"
     result = cli("detect", cut, "--out", out, "--annotate", video)
     assert result.code == 3 and "truncated" in result.stderr
-    records = read_jsonl(out)
+    records = read_frames(out)
     assert 10 < len(records) < 150
     assert len(_decode(str(video))) == len(records)
 

@@ -29,14 +29,16 @@ def _write_images(folder: Path, names: list[str]) -> None:
 def test_every_frame_gives_one_schema_valid_record(cli) -> None:
     result = cli("detect", CLIP)
     assert result.code == 0
-    records = result.records
+    records = result.frames
     assert len(records) == int(cv2.VideoCapture(str(CLIP)).get(cv2.CAP_PROP_FRAME_COUNT))
     for record in records:
         VALIDATOR.validate(record)
     assert [r["frame"] for r in records] == list(range(len(records)))
     assert {r["source"] for r in records} == {str(CLIP)}
     assert any(r["detections"] == [] for r in records)
-    assert all(set(d) == {"label", "bbox", "center", "area_px", "radius_px"}
+    assert all(set(d) == {"label", "bbox", "center", "area_px", "radius_px", "track_id",
+                          "age_frames", "velocity_px_s", "ttc_s", "offset", "angle_deg",
+                          "size_deg"}
                for r in records for d in r["detections"])
     # stderr carries the summary only: no progress bar when it is not a terminal
     assert result.stderr.startswith(f"aerovis: {len(records)} frames, ")
@@ -56,10 +58,14 @@ def test_out_file_leaves_stdout_empty_and_quiet_leaves_stderr_empty(cli, tmp_pat
 
 def test_frame_selection_keeps_source_indices(cli) -> None:
     records = cli("detect", CLIP, "--start", "10", "--stride", "7", "--max-frames", "5",
-                  "-q").records
+                  "-q").frames
     assert [r["frame"] for r in records] == [10, 17, 24, 31, 38]
-    full = cli("detect", CLIP, "-q", "--max-frames", "39").records
-    assert [full[i] for i in (10, 17, 24, 31, 38)] == records
+    full = cli("detect", CLIP, "-q", "--max-frames", "39").frames
+
+    def found(record: dict) -> list:  # tracks differ: a stride makes other tracks
+        return [(d["bbox"], d["center"], d["area_px"]) for d in record["detections"]]
+
+    assert [found(full[i]) for i in (10, 17, 24, 31, 38)] == [found(r) for r in records]
     tail = cli("detect", CLIP, "--start", "100000", "-q")
     assert (tail.code, tail.stdout) == (0, "")
 
@@ -106,7 +112,7 @@ def test_truncated_video_keeps_its_records_warns_and_exits_3(cli, tmp_path: Path
     out = tmp_path / "cut.jsonl"
     result = cli("detect", cut, CLIP, "--max-frames", "1000", "--out", out)
     assert result.code == 3
-    records = read_jsonl(out)
+    records = [r for r in read_jsonl(out) if "event" not in r]
     cut_records = [r for r in records if r["source"] == str(cut)]
     total = int(cv2.VideoCapture(str(CLIP)).get(cv2.CAP_PROP_FRAME_COUNT))
     assert 10 < len(cut_records) < total

@@ -45,7 +45,7 @@ def test_pipelines_lists_the_shipped_ones(cli) -> None:
     rows = json.loads(cli("pipelines", "--json").stdout)
     assert [r["name"] for r in rows] == ["entry-points", "entry-points-paper", "person",
                                          "person-aerial", "person-hog", "person-paper",
-                                         "person-proceed", "person-yolox", "red-obstacle",
+                                         "person-yolox", "red-obstacle",
                                          "red-obstacle-paper", "red-obstacle-track"]
 
 

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import CLIP, run_process
+from conftest import CLIP, frame_lines, run_process
 
 
 def test_console_script_and_module_agree() -> None:
@@ -125,7 +125,7 @@ def _screens(text: str) -> list[str]:
 def test_progress_bar_shows_on_a_terminal_only() -> None:
     code, stdout, text = _run_on_a_terminal(str(CLIP), columns=120)
     assert code == 0
-    assert len(stdout.splitlines()) == 150, "the bar never touches stdout"
+    assert len(frame_lines(stdout)) == 150, "the bar never touches stdout"
     assert "fps" in text and "/150" in text and "left" in text
     assert "aerovis: 150 frames" in text
 
@@ -135,7 +135,7 @@ def test_the_bar_counts_inputs_and_keeps_its_width_at_80_columns(tmp_path: Path)
                             + "of_the_day.mp4")
     long_name.symlink_to(CLIP)
     code, stdout, text = _run_on_a_terminal(str(CLIP), str(long_name), columns=80)
-    assert code == 0 and len(stdout.splitlines()) == 300
+    assert code == 0 and len(frame_lines(stdout)) == 300
     screens = _screens(text)
     assert any(s.startswith("1/2 ") for s in screens)
     assert any(s.startswith("2/2 …") for s in screens), "a long name is cut, not the bar"

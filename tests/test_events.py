@@ -90,9 +90,11 @@ def test_a_flag_for_an_absent_label() -> None:
     assert [(i, e["value"]) for i, e in events] == [(14, True), (21, False)]
 
 
-def test_red_obstacle_track_events_on_the_sample_clip(cli) -> None:
-    """Each obstacle appears once, approaches once and clears once, at the right frames."""
-    result = cli("detect", CLIP, "-p", "red-obstacle-track", "-q")
+@pytest.mark.parametrize("pipeline", ["red-obstacle", "red-obstacle-track"])
+def test_red_obstacle_events_on_the_sample_clip(cli, pipeline: str) -> None:
+    """Each obstacle appears once, approaches once and clears once, at the right frames,
+    with the default and with the pipeline that keeps every region."""
+    result = cli("detect", CLIP, "-p", pipeline, "-q")
     assert result.code == 0, result.stderr
     lines = [json.loads(line) for line in result.stdout.splitlines()]
     for line in lines:
@@ -189,13 +191,13 @@ def _photo_clip(path: Path, plan: list[tuple[str, int]], fps: int = 10) -> list[
 
 
 @needs_person_model
-def test_person_proceed_is_debounced_on_real_photos(cli, tmp_path: Path) -> None:
+def test_the_person_pipelines_proceed_is_debounced_on_real_photos(cli, tmp_path: Path) -> None:
     clip = tmp_path / "walk.mp4"
     # someone walks in, is missed for two frames, stays, leaves; a spurious frame later
     _photo_clip(clip, [("dog.jpg", 8), ("person.jpg", 6), ("horses.jpg", 2),
                        ("person.jpg", 6), ("dog.jpg", 14), ("person.jpg", 1),
                        ("horses.jpg", 6)])
-    result = cli("detect", clip, "-p", "person-proceed", "-q", "--events-only")
+    result = cli("detect", clip, "-p", "person", "-q", "--events-only")
     assert result.code == 0, result.stderr
     events = [(e["frame"], e["event"], e["value"]) for e in result.records]
     # on after 3 frames with someone (8, 9, 10); off once nobody was seen for 1 s (10 frames)

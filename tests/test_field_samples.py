@@ -17,7 +17,7 @@ TRUTH = FIELD / "truth.jsonl"
 def _records(cli, clip: Path, pipeline: str) -> list[dict[str, Any]]:
     result = cli("detect", clip, "--pipeline", pipeline, "-q")
     assert result.code == 0, result.stderr
-    return result.records
+    return result.frames
 
 
 def _score(records: list[dict[str, Any]], truth: list[dict[str, Any]]) -> tuple[int, int, int]:

@@ -77,10 +77,11 @@ def test_a_disk_that_fills_up_mid_run_keeps_complete_lines_and_exits_3(tmp_path:
     assert "Traceback" not in result.stderr
     text = out.read_text()
     assert text.endswith("\n") and len(text) <= limit
-    records = [json.loads(line) for line in text.splitlines()]
+    lines_written = [json.loads(line) for line in text.splitlines()]
+    records = [r for r in lines_written if "event" not in r]  # events follow some frames
     assert 10 < len(records) < 150
     assert [r["frame"] for r in records] == list(range(len(records)))
-    assert f"the {len(records)} line(s) before it are complete" in lines[0]
+    assert f"the {len(lines_written)} line(s) before it are complete" in lines[0]
 
 
 def test_plain_aerovis_prints_the_help_and_exits_0(cli) -> None:

@@ -19,7 +19,7 @@ import pytest
 
 from aerovis.annotate.overlay import draw_record
 
-from conftest import CLIP, REPO, SAMPLES, read_jsonl
+from conftest import CLIP, REPO, SAMPLES, read_frames, read_jsonl
 
 pytest.importorskip("matplotlib", reason="aerovis report needs the report extra (matplotlib)")
 
@@ -109,7 +109,7 @@ def test_the_page_is_self_contained(clip_report) -> None:
 
 def test_label_table_and_plot_data_match_the_json_lines(clip_report) -> None:
     records_path, page_path, _ = clip_report
-    records = read_jsonl(records_path)
+    records = read_frames(records_path)
     page = Page(page_path.read_text())
     counts = Counter(d["label"] for r in records for d in r["detections"])
     frames = Counter(label for r in records for label in {d["label"] for d in r["detections"]})
@@ -148,7 +148,7 @@ def test_embedded_plots_decode_and_match_the_png_files(clip_report) -> None:
 
 def test_contact_sheet_shows_the_annotated_frames_evenly_spread(clip_report) -> None:
     records_path, page_path, _ = clip_report
-    records = read_jsonl(records_path)
+    records = read_frames(records_path)
     page = Page(page_path.read_text())
     with_detections = [r["frame"] for r in records if r["detections"]]
     assert len(page.thumb_frames) == 10

@@ -16,7 +16,7 @@ from media_compare import assert_detections_close, assert_images_close, assert_v
 def _detect(cli, *args: str | Path) -> list[dict]:
     result = cli("detect", *args, "-q")
     assert result.code == 0, result.stderr
-    return [{**r, "source": Path(r["source"]).name} for r in result.records]
+    return [{**r, "source": Path(r["source"]).name} for r in result.frames]
 
 
 def test_rendering_the_stills_gives_the_shipped_files(cli, tmp_path: Path) -> None:

@@ -43,6 +43,8 @@ class PipelineRunner:
     timings: list[StageTiming] = field(init=False)
     #: How many frames raised each non-fatal warning (e.g. no distance).
     warnings: Counter[str] = field(init=False, default_factory=Counter)
+    #: The `source` of the last frame processed (None: nothing since the last reset).
+    _source: str | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
         self.timings = [
@@ -58,6 +60,16 @@ class PipelineRunner:
         """Reset the stages' state across frames: a new source starts from nothing."""
         for stage in self.spec.stages:
             stage.reset()
+        self._source = None
+
+    def _follow_source(self, frame: Frame) -> None:
+        """Reset the stages when the frame's record names another source than the last one:
+        the images of one folder or glob are each their own source (unrelated pictures in
+        general), so no track, time to contact or event spans two of them."""
+        if frame.source != self._source:
+            if self._source is not None:
+                self.start_source()
+            self._source = frame.source
 
     def process(self, frame: Frame) -> list[Detection]:
         """The detections of one frame."""
@@ -65,6 +77,7 @@ class PipelineRunner:
 
     def process_frame(self, frame: Frame) -> FrameResult:
         """The detections of one frame and the frame-level fields its stages set."""
+        self._follow_source(frame)
         distance = self.distance_of(frame) if self.distance_of is not None else None
         ctx = FrameContext(frame=frame, image=frame.image, distance_m=distance)
         if not self.profile:

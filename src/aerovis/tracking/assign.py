@@ -86,6 +86,13 @@ def assign(
     """The (track index, detection index) pairs of the cheapest allowed one-to-one matching."""
     if not predicted or not detected:
         return []
+    if len(predicted) == 1 or len(detected) == 1:
+        # One track or one detection: the optimal assignment is the single cheapest pair
+        # (the default pipeline's one obstacle a frame), without loading scipy.
+        pairs = [(pair_cost(p, d, min_iou, max_distance_diag), ti, di)
+                 for ti, p in enumerate(predicted) for di, d in enumerate(detected)]
+        cost, ti, di = min(pairs)
+        return [(ti, di)] if cost < _FORBIDDEN else []
     # Imported here: scipy.optimize takes a quarter of a second to import, which every
     # `aerovis` command would pay (a live stream's first frames would be missed).
     from scipy.optimize import linear_sum_assignment
