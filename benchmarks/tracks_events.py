@@ -8,12 +8,16 @@ view at once (samples/render_tracks.py), then times, alternating rounds on the s
 - **detection only**: the `red-obstacle-track` pipeline without its last four stages;
 - **with tracks and events**: the whole `red-obstacle-track` pipeline;
 
+`--detection paper` swaps red-obstacle-track's detection stages (the default's robust ones)
+for seed 000's (`red-obstacle-paper`, every region kept), about twice as fast, so that the
+same decision stages are a larger share of the frame time (the earlier measurements' setup).
+
 both aerovis runs through `run_detect` with JSON lines to /dev/null, after one warm-up run of
 each (the first use of `track` imports scipy.optimize, about 0.3 s once per process). Prints
 frames/s, the ratio of the full pipeline to detection only (goal: >= 0.9) and both against
 the bare loop.
 
-    python benchmarks/tracks_events.py [--frames 300] [--rounds 3]
+    python benchmarks/tracks_events.py [--frames 300] [--rounds 3] [--detection default|paper]
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import yaml
 
 from aerovis.pipeline.loader import PipelineSpec, load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
@@ -80,8 +85,25 @@ def bare_loop(path: Path) -> int:
     return count
 
 
-def pipelines() -> tuple[PipelineSpec, PipelineSpec]:
-    full = load_pipeline_file(resolve_pipeline("red-obstacle-track"), hfov_deg=80.0)
+def paper_track_pipeline() -> Path:
+    """red-obstacle-track with seed 000's detection stages (every region kept)."""
+    paper = yaml.safe_load(resolve_pipeline("red-obstacle-paper").read_text())["stages"]
+    track = yaml.safe_load(resolve_pipeline("red-obstacle-track").read_text())
+    for stage in paper:
+        if isinstance(stage, dict) and "contours" in stage:
+            stage["contours"]["keep"] = "all"
+    decisions = [s for s in track["stages"] if next(iter(s)) in DECISION_STAGES]
+    track.update(name="red-obstacle-track-paper", stages=paper + decisions)
+    OUT.mkdir(parents=True, exist_ok=True)
+    path = OUT / "red-obstacle-track-paper.yaml"
+    path.write_text(yaml.safe_dump(track, sort_keys=False))
+    return path
+
+
+def pipelines(detection_stages: str = "default") -> tuple[PipelineSpec, PipelineSpec]:
+    path = (paper_track_pipeline() if detection_stages == "paper"
+            else resolve_pipeline("red-obstacle-track"))
+    full = load_pipeline_file(path, hfov_deg=80.0)
     detection = PipelineSpec(full.name, full.description, full.path,
                              [s for s in full.stages if s.name not in DECISION_STAGES])
     return detection, full
@@ -106,9 +128,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--detection", choices=("default", "paper"), default="default")
     args = parser.parse_args()
     path = render_clip(args.frames)
-    detection, full = pipelines()
+    detection, full = pipelines(args.detection)
     runs = {"bare OpenCV loop": bare_loop, "detection only": in_process(detection),
             "with tracks and events": in_process(full)}
     rates: dict[str, list[float]] = {name: [] for name in runs}
@@ -121,7 +144,8 @@ def main() -> None:
             rates[name].append(timed(job, path))
     medians = {name: statistics.median(r) for name, r in rates.items()}
     print(f"clip: {path.name}, {args.frames} frames 1280x720 H.264, 10 obstacles, "
-          f"{os.cpu_count()} cores, OpenCV {cv2.__version__}, median of {args.rounds} rounds")
+          f"{os.cpu_count()} cores, OpenCV {cv2.__version__}, median of {args.rounds} rounds, "
+          f"{args.detection} detection stages, load average {os.getloadavg()[0]:.1f}")
     for name, rate in medians.items():
         print(f"  {name:<24} {rate:8.1f} frames/s")
     bare = medians["bare OpenCV loop"]

@@ -156,8 +156,9 @@ def test_bad_mavlink_options(cli, tmp_path: Path, args: list[str], message: str,
 
 
 def test_a_target_needs_a_pipeline_that_computes_angles(cli) -> None:
-    result = cli("detect", CLIP, "--out", "mavlink:udpout:127.0.0.1:14550",
-                 "--mavlink-target", "obstacle", "--hfov-deg", "80")
+    result = cli("detect", CLIP, "-p", "red-obstacle-paper", "--out",
+                 "mavlink:udpout:127.0.0.1:14550", "--mavlink-target", "obstacle",
+                 "--hfov-deg", "80")
     assert result.code == 2
     assert "computes no angles; add a `steering` stage" in result.stderr
 

@@ -64,10 +64,9 @@ def approach_clips(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
 
 
 def test_ttc_against_the_true_time_to_contact(cli, approach_clips) -> None:
-    """The issue's goal, every estimate within 15 % while contact is 5 s or less away, is not
-    met (see the README): this guards what is. The median error is a few percent and 90 % of
-    the estimates are within 15 %; single frames reach 30 to 50 % (a small object over
-    clutter, a large one near the frame edge, just after two objects overlapped)."""
+    """The issue's goal: every estimate within 15 % of the truth while contact is 5 s or less
+    away, on the shipped clip and two other seeds; the estimator says null rather than a
+    wrong value (a merge, an occlusion, too little growth yet), at most a third of the time."""
     for clip in approach_clips:
         result = cli("detect", clip, "-p", "red-obstacle-track", "-q")
         assert result.code == 0, result.stderr
@@ -87,9 +86,33 @@ def test_ttc_against_the_true_time_to_contact(cli, approach_clips) -> None:
               f"{float(np.percentile(near, 95)):.3f} max {max(near):.3f}; 2 to 5 s: p95 "
               f"{float(np.percentile(far, 95)):.3f} max {max(far):.3f}; median "
               f"{float(np.median(errors)):.3f}")
-        assert len(near) >= 30 and len(far) >= 50 and unknown <= 0.4 * (len(errors) + unknown)
+        assert len(near) >= 30 and len(far) >= 50 and unknown <= (len(errors) + unknown) / 3
         assert float(np.median(errors)) <= 0.05
-        assert float(np.percentile(errors, 90)) <= 0.15 and float(np.percentile(errors, 95)) <= 0.25
+        assert max(errors) <= 0.15
+
+
+def test_a_merge_with_a_neighbour_gives_null_not_a_wrong_value() -> None:
+    """Five frames where the blob is a third larger (merged with a neighbour) in a steady
+    approach: those frames are null, and the frames after them are right again."""
+    from aerovis.stages.ttc import TimeToContact, TimeToContactParams
+
+    stage = TimeToContact(TimeToContactParams(), StageSetup(base_dir=Path.cwd()))
+    image = np.zeros((720, 1280, 3), np.uint8)
+    estimates = []
+    for i in range(60):
+        t = i / 30
+        size = FOCAL_PX * 0.3 / (6.0 - 1.5 * t)  # 1.5 m/s from 6 m: contact at 4 s
+        grown = size * (1.33 if 40 <= i < 45 else 1.0)
+        ctx = FrameContext(frame=Frame("s", i, t, image), image=image)
+        box = (600, 300, round(grown), round(grown))
+        ctx.detections = [Detection("obstacle", box, (640.0, 340.0), grown * grown,
+                                    {"track_id": 1})]
+        stage.process(ctx)
+        estimates.append((4.0 - t, ctx.detections[0].extra["ttc_s"]))
+    assert all(ttc is None for _, ttc in estimates[40:45])
+    after = [(true, ttc) for true, ttc in estimates[45:] if ttc is not None]
+    assert len(after) >= 10 and all(abs(ttc / true - 1) < 0.05 for true, ttc in after)
+    assert all(abs(ttc / true - 1) < 0.05 for true, ttc in estimates[20:40] if ttc is not None)
 
 
 def test_distance_from_the_true_width_and_a_calibration(cli, tmp_path: Path) -> None:

@@ -4,7 +4,6 @@ garbage, a sender that stops or changes resolution, and datagrams out."""
 from __future__ import annotations
 
 import itertools
-import json
 import os
 import signal
 import socket
@@ -21,7 +20,7 @@ import pytest
 
 from aerovis.schemas import load_schema
 
-from conftest import CLIP, load_sample_script
+from conftest import CLIP, frame_lines, load_sample_script
 from udp_tools import Receiver, Relay, free_udp_port
 
 SENDER = load_sample_script("udp_send")
@@ -65,8 +64,7 @@ class _Listener:
         stdout = self.process.stdout.read()
         self.process.wait(timeout=90)
         self._drain.join(timeout=10)
-        return (self.process.returncode, [json.loads(line) for line in stdout.splitlines()],
-                "".join(self.stderr_lines))
+        return (self.process.returncode, frame_lines(stdout), "".join(self.stderr_lines))
 
 
 def _send_later(url: str, delay: float = 0.7, **kwargs) -> threading.Thread:
@@ -92,7 +90,7 @@ def _run_stream(port: int, *args: str, send_port: int | None = None, **send_kwar
 def file_records() -> list[dict]:
     result = subprocess.run([sys.executable, "-m", "aerovis", "detect", str(CLIP), "-q"],
                             capture_output=True, text=True, check=True)
-    return [json.loads(line) for line in result.stdout.splitlines()]
+    return frame_lines(result.stdout)
 
 
 def _same(ours: list[dict], theirs: list[dict]) -> bool:

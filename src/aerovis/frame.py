@@ -63,6 +63,13 @@ class Detection:
 
 def _plain(value: Any) -> Any:
     """Convert numpy scalars and tuples into JSON-ready Python values (floats to 3 places)."""
+    kind = type(value)  # the common cases first, by exact type: records are built per frame
+    if value is None or kind is str or kind is int:
+        return value
+    if kind is float:
+        return round(value, 3)
+    if kind is list or kind is tuple:
+        return [_plain(v) for v in value]
     if isinstance(value, bool | np.bool_):
         return bool(value)
     if isinstance(value, int | np.integer):

@@ -173,7 +173,8 @@ class Events(Stage):
         if rule.event == "appeared":
             if number in memory.appeared:
                 return
-            gate = memory.conditions.setdefault(number, Debounce(rule.rise(), Dwell(1)))
+            gate = memory.conditions.get(number) or memory.conditions.setdefault(
+                number, Debounce(rule.rise(), Dwell(1)))
             if gate.update(detection is not None, t):
                 memory.appeared.add(number)
                 assert detection is not None
@@ -181,7 +182,8 @@ class Events(Stage):
                            center=list(detection.center), bbox=list(detection.bbox))
             return
         if rule.event == "cleared":
-            gate = memory.unseen.setdefault(number, Debounce(rule.rise(), Dwell(1)))
+            gate = memory.unseen.get(number) or memory.unseen.setdefault(
+                number, Debounce(rule.rise(), Dwell(1)))
             if gate.update(detection is None, t):
                 self._emit(ctx, rule, track_id=track_id, label=memory.label,
                            last_frame=memory.last_index)
@@ -189,7 +191,8 @@ class Events(Stage):
             return
         if detection is None:  # approach, inside: an unseen track holds its state
             return
-        gate = memory.conditions.setdefault(number, Debounce(rule.rise(), rule.fall()))
+        gate = memory.conditions.get(number) or memory.conditions.setdefault(
+            number, Debounce(rule.rise(), rule.fall()))
         if rule.event == "approach":
             ttc = detection.extra.get("ttc_s")
             assert rule.ttc_s_below is not None

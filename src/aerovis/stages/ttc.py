@@ -5,23 +5,27 @@ An object of size S at distance Z covers s = f S / Z pixels, so 1/s = Z / (f S) 
 linearly in time while the object approaches at a constant speed, and reaches zero at
 contact. Over the last `window_s` seconds of a track (twice that when contact is more than
 two windows away: slow growth needs a longer baseline), 1/s with s = sqrt(area_px) is fitted
-by least squares against `t`; the line's zero gives the time to contact at the current frame,
-tau = -(1/s now) / slope, without the half-window lag of a finite difference.
+against `t`; the line's zero gives the time to contact at the current frame, tau = -(1/s
+now) / slope, without the half-window lag of a finite difference.
 
-`ttc_s` is null while the window holds fewer than `min_samples` frames or spans less than
-half of `window_s`; when the object is not approaching, the slope's relative standard error
-is above `max_slope_error` (jitter), or tau exceeds `max_ttc_s`; when the object is smaller
-than `min_size_px` (its growth is lost in a pixel or two of jitter); after a jump in size of
-more than a fifth between frames (a merge with a neighbour or an occlusion: the window
-starts again); when the box touches the frame edge; or when its width and height do not both
-grow (an object coming out from behind something grows along one axis only). With a
-calibration and the object's true width `size_m`, `distance_m` = fx * size_m / box width.
+The fit is robust: samples off the line by more than 8 % of the size (frames where the blob
+merged with a neighbour or was half hidden) are left out and the line fitted again, and the
+slope's standard error counts the residuals' autocorrelation (a small object grows in
+one-pixel steps). `ttc_s` is null, rather than wrong, while the window holds fewer than
+`min_samples` frames or spans less than half of `window_s`; when the object is not
+approaching, the slope's relative standard error is above `max_slope_error`, or tau exceeds
+`max_ttc_s`; when this frame's size is itself off the line (the merge or occlusion is
+happening now) or fewer than 70 % of the window's samples are on it; when the object is
+smaller than `min_size_px` (its size still enters the history); when the box touches the
+frame edge (the window starts again); or when its width and height do not both grow (an
+object coming out from behind something grows along one axis only). With a calibration and
+the object's true width `size_m`, `distance_m` = fx * size_m / box width.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 from pydantic import Field
@@ -29,13 +33,16 @@ from pydantic import Field
 from aerovis.calibration import Calibration
 from aerovis.frame import Detection
 from aerovis.stages.base import FrameContext, Params, Stage, StageSetup, register
+from aerovis.tracking.samples import SampleWindow
 
 #: Times to contact from the width and from the height must be within this factor of the
 #: area's.
 AXIS_AGREEMENT = 2.0
-#: A size change between two frames larger than this share is not growth (a merge with a
-#: neighbour, an occlusion): the window starts again.
-MAX_JUMP = 0.2
+#: A sample whose size is off the fitted line by more than this share is an outlier (a
+#: merge, an occlusion), left out of the fit.
+OUTLIER_SHARE = 0.08
+#: The fit needs at least this share of the window's samples on its line.
+MIN_INLIER_SHARE = 0.7
 #: Beyond this many windows from contact, the fit uses this many windows of history.
 LONG_WINDOWS = 2.0
 #: A track unseen this many windows is forgotten.
@@ -60,22 +67,80 @@ def fit_time_to_contact(times_s: np.ndarray, sizes_px: np.ndarray,
                         max_slope_error: float = math.inf) -> float | None:
     """Time to contact at the last sample from 1/size fitted linearly in time, or None when
     the object is not approaching or the fit is too uncertain."""
+    fit = robust_fit(times_s, sizes_px[:, None] if sizes_px.ndim == 1 else sizes_px)
+    if fit is None or fit.slope_error > max_slope_error or not fit.last_inlier:
+        return None
+    return fit.ttc_s[0]
+
+
+@dataclass(frozen=True, slots=True)
+class ContactFit:
+    """1/size against time fitted over a window: the time to contact of each size column,
+    the first column's relative slope error and whether its last sample fits the line."""
+
+    ttc_s: list[float | None]
+    slope_error: float
+    last_inlier: bool
+    inlier_share: float
+
+
+def _lines(t: np.ndarray, u: np.ndarray, weight: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, float]:
+    """Weighted least-squares lines u = a + b t, one per column of u: (a, b, sum of weighted
+    squared time deviations)."""
+    total = weight.sum()
+    t_mean = float(weight @ t) / total
+    dt = t - t_mean
+    sxx = float(weight @ (dt * dt))
+    u_mean = (weight @ u) / total
+    slope = ((weight * dt) @ (u - u_mean)) / sxx if sxx > 0 else np.zeros(u.shape[1])
+    return u_mean - slope * t_mean, slope, sxx
+
+
+def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
+    """Fit 1/size against time for every column of `sizes_px` (n x k), the first column
+    deciding which samples are outliers.
+
+    Samples whose size is off the line by more than `OUTLIER_SHARE` (and three robust
+    standard deviations) are left out and the lines fitted again: a few frames where the blob
+    merged with a neighbour or was half hidden do not bend the line. The slope's standard
+    error is inflated by the residuals' lag-one autocorrelation: a small object's size grows
+    in one-pixel steps, whose residuals are not independent, and the plain error would claim
+    a precision the staircase does not have."""
+    n = len(times_s)
+    if n < 3:
+        return None
     t = times_s - times_s[-1]
     u = 1.0 / sizes_px
-    t_mean = t.mean()
-    sxx = float(((t - t_mean) ** 2).sum())
-    if sxx <= 0:
-        return None
-    slope = float(((t - t_mean) * (u - u.mean())).sum()) / sxx
-    if slope >= 0:
-        return None
-    intercept = float(u.mean()) - slope * t_mean  # 1/s fitted at the last sample (t = 0)
-    residuals = u - (intercept + slope * t)
-    dof = len(t) - 2
-    slope_se = math.sqrt(float((residuals**2).sum()) / dof / sxx) if dof > 0 else math.inf
-    if slope_se > max_slope_error * -slope or intercept <= 0:
-        return None
-    return intercept / -slope
+    weight = np.ones(n)
+    for _ in range(2):
+        intercept, slope, sxx = _lines(t, u, weight)
+        if sxx <= 0:
+            return None
+        share = np.abs(sizes_px[:, 0] * (intercept[0] + slope[0] * t) - 1.0)
+        kept_share = share[weight > 0]
+        middle = len(kept_share) // 2  # the median (upper for an even count), cheaply
+        spread = 1.4826 * float(np.partition(kept_share, middle)[middle])
+        inliers = share <= max(OUTLIER_SHARE, 3.0 * spread)
+        if inliers.sum() < 3:
+            return None
+        if np.array_equal(inliers, weight > 0):
+            break
+        weight = inliers.astype(float)
+    kept = weight > 0
+    residuals = (u[:, 0] - (intercept[0] + slope[0] * t))[kept]
+    dof = int(kept.sum()) - 2
+    if dof <= 0 or slope[0] >= 0:
+        return ContactFit([None] * u.shape[1], math.inf, bool(kept[-1]), float(kept.mean()))
+    variance = float(residuals @ residuals) / dof
+    if len(residuals) > 3 and variance > 0:
+        lag = float(residuals[1:] @ residuals[:-1]) / float(residuals @ residuals)
+        lag = min(max(lag, 0.0), 0.9)
+        variance *= (1.0 + lag) / (1.0 - lag)
+    slope_error = math.sqrt(variance / sxx) / -float(slope[0])
+    ttc = [float(a / -b) if b < 0 and a > 0 else None
+           for a, b in zip(intercept.tolist(), slope.tolist(), strict=True)]
+    return ContactFit(ttc, slope_error, bool(kept[-1]), float(kept.mean()))
 
 
 @register
@@ -96,8 +161,10 @@ class TimeToContact(Stage):
         return frozenset(self.params.labels or ())
 
     def reset(self) -> None:
-        self._history: dict[int, deque[tuple[float, float]]] = {}
+        self._history: dict[int, SampleWindow] = {}
         self._last_seen: dict[int, float] = {}
+        #: Tracks whose last estimate was more than LONG_WINDOWS windows from contact.
+        self._far: set[int] = set()
 
     def process(self, ctx: FrameContext) -> None:
         p: TimeToContactParams = self.params
@@ -119,37 +186,43 @@ class TimeToContact(Stage):
         track_id = detection.extra.get("track_id")
         if track_id is None or detection.area_px <= 0:
             return None
-        window = self._history.setdefault(track_id, deque())
+        window = self._history.get(track_id)
+        if window is None:
+            window = self._history[track_id] = SampleWindow(4)
         self._last_seen[track_id] = t
         if self._clipped(detection, frame_size):
             window.clear()  # a box cut by the frame edge grows as it enters: not an approach
             return None
         _, _, w, h = detection.bbox
         size = math.sqrt(detection.area_px)
-        if size < p.min_size_px:
-            return None  # a few pixels of blob jitter swamp its growth
-        if window and abs(size / window[-1][1] - 1) > MAX_JUMP:
-            window.clear()  # merged with a neighbour or half hidden: start a new window
         window.append((t, size, float(w), float(h)))
-        while window and window[0][0] < t - LONG_WINDOWS * p.window_s:
-            window.popleft()
-        samples = np.array(window)
-        recent = samples[samples[:, 0] >= t - p.window_s]
+        window.drop_before(t - LONG_WINDOWS * p.window_s)
+        if size < p.min_size_px:
+            # a few pixels of blob jitter swamp its growth; its size still goes into the
+            # history, the baseline of the estimates once it is larger
+            return None
+        recent = window.rows(since=t - p.window_s)
         if len(recent) < p.min_samples or t - recent[0, 0] < p.window_s / 2:
             return None
-        ttc = fit_time_to_contact(recent[:, 0], recent[:, 1], p.max_slope_error)
-        if ttc is not None and ttc > LONG_WINDOWS * p.window_s:
-            # far from contact the object grows slowly: fit the longer history, which a
-            # constant speed leaves unbiased and which halves the jitter
-            ttc = fit_time_to_contact(samples[:, 0], samples[:, 1], p.max_slope_error)
-            recent = samples
+        # Far from contact the object grows slowly: fit the longer history, which a constant
+        # speed leaves unbiased and which halves the jitter. Which one follows the previous
+        # frame's estimate, so that each frame needs one fit.
+        samples = window.rows() if track_id in self._far else recent
+        fit = robust_fit(samples[:, 0], samples[:, 1:])
+        if fit is not None and fit.ttc_s[0] is not None and (
+                fit.ttc_s[0] > LONG_WINDOWS * p.window_s):
+            self._far.add(track_id)
+        else:
+            self._far.discard(track_id)
+        if (fit is None or not fit.last_inlier or fit.inlier_share < MIN_INLIER_SHARE
+                or fit.slope_error > p.max_slope_error):
+            return None  # not approaching, too uncertain, or this frame's size is off the line
+        ttc = fit.ttc_s[0]
         if ttc is None or ttc > p.max_ttc_s:
             return None
-        samples = recent
         # Width and height must both grow like the area does: an object coming out from
         # behind something grows along one axis only.
-        for column in (2, 3):
-            along = fit_time_to_contact(samples[:, 0], samples[:, column])
+        for along in fit.ttc_s[1:]:
             if along is None or not ttc / AXIS_AGREEMENT <= along <= ttc * AXIS_AGREEMENT:
                 return None
         return round(ttc, 3)
@@ -164,6 +237,7 @@ class TimeToContact(Stage):
         for track_id in [k for k, seen in self._last_seen.items() if seen < horizon]:
             del self._last_seen[track_id]
             self._history.pop(track_id, None)
+            self._far.discard(track_id)
 
     def _distance(self, ctx: FrameContext, detection: Detection) -> float | None:
         calibration = self.setup.calibration
