@@ -84,17 +84,30 @@ class ContactFit:
     inlier_share: float
 
 
-def _lines(t: np.ndarray, u: np.ndarray, weight: np.ndarray
-           ) -> tuple[np.ndarray, np.ndarray, float]:
-    """Weighted least-squares lines u = a + b t, one per column of u: (a, b, sum of weighted
-    squared time deviations)."""
-    total = weight.sum()
-    t_mean = float(weight @ t) / total
-    dt = t - t_mean
-    sxx = float(weight @ (dt * dt))
-    u_mean = (weight @ u) / total
-    slope = ((weight * dt) @ (u - u_mean)) / sxx if sxx > 0 else np.zeros(u.shape[1])
-    return u_mean - slope * t_mean, slope, sxx
+def _lines(t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """Least-squares lines u = a + b t, one per column of u: (a, b, sum of squared time
+    deviations), or None when the times do not spread."""
+    count = len(t)
+    sum_t = float(t.sum())
+    sxx = float(t @ t) - sum_t * sum_t / count
+    if sxx <= 0:
+        return None
+    sum_u = u.sum(axis=0)
+    slope = (t @ u - sum_t * sum_u / count) / sxx
+    return (sum_u - slope * sum_t) / count, slope, sxx
+
+
+def _outliers(sizes: np.ndarray, t: np.ndarray, intercept: float, slope: float,
+              among: np.ndarray | None) -> np.ndarray:
+    """Which samples are inliers: size within `OUTLIER_SHARE` of the line (or three robust
+    standard deviations of the samples `among`, when those jitter more)."""
+    share = np.abs(sizes * (intercept + slope * t) - 1.0)
+    limit = OUTLIER_SHARE
+    if float(share.max()) > limit:  # the spread matters only when something is beyond
+        pool = share if among is None else share[among]
+        middle = len(pool) // 2  # the median (upper for an even count), cheaply
+        limit = max(limit, 3.0 * 1.4826 * float(np.partition(pool, middle)[middle]))
+    return share <= limit
 
 
 def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
@@ -107,40 +120,39 @@ def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
     error is inflated by the residuals' lag-one autocorrelation: a small object's size grows
     in one-pixel steps, whose residuals are not independent, and the plain error would claim
     a precision the staircase does not have."""
-    n = len(times_s)
-    if n < 3:
+    if len(times_s) < 3:
         return None
     t = times_s - times_s[-1]
     u = 1.0 / sizes_px
-    weight = np.ones(n)
-    for _ in range(2):
-        intercept, slope, sxx = _lines(t, u, weight)
-        if sxx <= 0:
+    lines = _lines(t, u)
+    if lines is None:
+        return None
+    inliers = _outliers(sizes_px[:, 0], t, float(lines[0][0]), float(lines[1][0]), None)
+    kept: np.ndarray | None = None
+    if not inliers.all():  # fit again without the outliers, and check against that line
+        kept = inliers
+        if kept.sum() < 3:
             return None
-        share = np.abs(sizes_px[:, 0] * (intercept[0] + slope[0] * t) - 1.0)
-        kept_share = share[weight > 0]
-        middle = len(kept_share) // 2  # the median (upper for an even count), cheaply
-        spread = 1.4826 * float(np.partition(kept_share, middle)[middle])
-        inliers = share <= max(OUTLIER_SHARE, 3.0 * spread)
-        if inliers.sum() < 3:
+        lines = _lines(t[kept], u[kept])
+        if lines is None:
             return None
-        if np.array_equal(inliers, weight > 0):
-            break
-        weight = inliers.astype(float)
-    kept = weight > 0
-    residuals = (u[:, 0] - (intercept[0] + slope[0] * t))[kept]
-    dof = int(kept.sum()) - 2
-    if dof <= 0 or slope[0] >= 0:
-        return ContactFit([None] * u.shape[1], math.inf, bool(kept[-1]), float(kept.mean()))
-    variance = float(residuals @ residuals) / dof
-    if len(residuals) > 3 and variance > 0:
-        lag = float(residuals[1:] @ residuals[:-1]) / float(residuals @ residuals)
-        lag = min(max(lag, 0.0), 0.9)
+        inliers = _outliers(sizes_px[:, 0], t, float(lines[0][0]), float(lines[1][0]), kept)
+    intercept, slope, sxx = lines
+    a, b = float(intercept[0]), float(slope[0])
+    last_inlier, inlier_share = bool(inliers[-1]), float(inliers.mean())
+    residuals = u[:, 0] - (a + b * t) if kept is None else (u[:, 0] - (a + b * t))[kept]
+    dof = len(residuals) - 2
+    if dof <= 0 or b >= 0:
+        return ContactFit([None] * u.shape[1], math.inf, last_inlier, inlier_share)
+    squares = float(residuals @ residuals)
+    variance = squares / dof
+    if len(residuals) > 3 and squares > 0:
+        lag = min(max(float(residuals[1:] @ residuals[:-1]) / squares, 0.0), 0.9)
         variance *= (1.0 + lag) / (1.0 - lag)
-    slope_error = math.sqrt(variance / sxx) / -float(slope[0])
-    ttc = [float(a / -b) if b < 0 and a > 0 else None
-           for a, b in zip(intercept.tolist(), slope.tolist(), strict=True)]
-    return ContactFit(ttc, slope_error, bool(kept[-1]), float(kept.mean()))
+    slope_error = math.sqrt(variance / sxx) / -b
+    ttc = [a_k / -b_k if b_k < 0 and a_k > 0 else None
+           for a_k, b_k in zip(intercept.tolist(), slope.tolist(), strict=True)]
+    return ContactFit(ttc, slope_error, last_inlier, inlier_share)
 
 
 @register
