@@ -10,8 +10,10 @@ truth's z / speed. Prints, per set of seeds: estimates, nulls (a tracked object 
 are off by more than 15 % (the issue's goal is none), within 2 s of contact and 2 to 5 s.
 
 Sets: `shipped` (seed 8, samples/tracks-approach.mp4), `tuning` (seeds 41 to 46: looked at
-while choosing the estimator), `held-out` (seeds 301 to 306: rendered and scored only once
-the estimator was fixed). `--seeds` scores other seeds.
+while choosing the estimator), `first-held-out` (seeds 301 to 306: scored once the estimator
+was fixed; seed 306's failure, two obstacles merging into one blob for good, was then looked
+at and fixed, so these are tuning seeds now), `held-out` (seeds 401 to 406: rendered and
+scored only after that fix). `--seeds` scores other seeds.
 
     python benchmarks/ttc_accuracy.py [--set shipped tuning held-out] [--pipeline NAME]
 """
@@ -36,7 +38,8 @@ from aerovis.pipeline.shipped import resolve_pipeline
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "benchmarks" / "out" / "ttc"
 SETS = {"shipped": (8,), "tuning": (41, 42, 43, 44, 45, 46),
-        "held-out": (301, 302, 303, 304, 305, 306)}
+        "first-held-out": (301, 302, 303, 304, 305, 306),
+        "held-out": (401, 402, 403, 404, 405, 406)}
 GOAL = 0.15
 
 

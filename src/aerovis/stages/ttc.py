@@ -82,6 +82,11 @@ class ContactFit:
     slope_error: float
     last_inlier: bool
     inlier_share: float
+    #: The first column's line, 1/size = intercept + slope * (t - last sample's t).
+    intercept: float = math.nan
+    slope: float = math.nan
+    #: Root mean square of the kept samples' relative size deviations from the line.
+    spread: float = 0.0
 
 
 def _lines(t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
@@ -142,8 +147,11 @@ def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
     last_inlier, inlier_share = bool(inliers[-1]), float(inliers.mean())
     residuals = u[:, 0] - (a + b * t) if kept is None else (u[:, 0] - (a + b * t))[kept]
     dof = len(residuals) - 2
+    sizes_kept = sizes_px[:, 0] if kept is None else sizes_px[kept, 0]
+    deviations = residuals * sizes_kept
+    spread = math.sqrt(float(deviations @ deviations) / len(deviations))
     if dof <= 0 or b >= 0:
-        return ContactFit([None] * u.shape[1], math.inf, last_inlier, inlier_share)
+        return ContactFit([None] * u.shape[1], math.inf, last_inlier, inlier_share, a, b, spread)
     squares = float(residuals @ residuals)
     variance = squares / dof
     if len(residuals) > 3 and squares > 0:
@@ -152,7 +160,7 @@ def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
     slope_error = math.sqrt(variance / sxx) / -b
     ttc = [a_k / -b_k if b_k < 0 and a_k > 0 else None
            for a_k, b_k in zip(intercept.tolist(), slope.tolist(), strict=True)]
-    return ContactFit(ttc, slope_error, last_inlier, inlier_share)
+    return ContactFit(ttc, slope_error, last_inlier, inlier_share, a, b, spread)
 
 
 @register
@@ -177,6 +185,10 @@ class TimeToContact(Stage):
         self._last_seen: dict[int, float] = {}
         #: Tracks whose last estimate was more than LONG_WINDOWS windows from contact.
         self._far: set[int] = set()
+        #: Each track's last fitted line: (time of its last sample, intercept, slope, spread).
+        self._lines: dict[int, tuple[float, float, float, float]] = {}
+        #: Each track's recent samples off its line, in a row (a merge, an occlusion).
+        self._off_line: dict[int, list[tuple[float, float, float, float]]] = {}
 
     def process(self, ctx: FrameContext) -> None:
         p: TimeToContactParams = self.params
@@ -204,10 +216,14 @@ class TimeToContact(Stage):
         self._last_seen[track_id] = t
         if self._clipped(detection, frame_size):
             window.clear()  # a box cut by the frame edge grows as it enters: not an approach
+            self._lines.pop(track_id, None)
             return None
         _, _, w, h = detection.bbox
         size = math.sqrt(detection.area_px)
-        window.append((t, size, float(w), float(h)))
+        sample = (t, size, float(w), float(h))
+        if self._off_its_line(track_id, sample):
+            return None  # held out of the history: null rather than a wrong value
+        window.append(sample)
         window.drop_before(t - LONG_WINDOWS * p.window_s)
         if size < p.min_size_px:
             # a few pixels of blob jitter swamp its growth; its size still goes into the
@@ -221,6 +237,8 @@ class TimeToContact(Stage):
         # frame's estimate, so that each frame needs one fit.
         samples = window.rows() if track_id in self._far else recent
         fit = robust_fit(samples[:, 0], samples[:, 1:])
+        if fit is not None and math.isfinite(fit.slope):
+            self._lines[track_id] = (t, fit.intercept, fit.slope, fit.spread)
         if fit is not None and fit.ttc_s[0] is not None and (
                 fit.ttc_s[0] > LONG_WINDOWS * p.window_s):
             self._far.add(track_id)
@@ -239,6 +257,34 @@ class TimeToContact(Stage):
                 return None
         return round(ttc, 3)
 
+    def _off_its_line(self, track_id: int, sample: tuple[float, float, float, float]) -> bool:
+        """Whether this frame's size is off the line the track's history fits (by more than
+        `OUTLIER_SHARE`, or four times the fit's own spread), so it is kept out of the
+        history: a blob that merged with a neighbour or is half hidden. Off-line samples
+        that go on for `min_samples` frames are the object's new look (the merge lasts):
+        the history starts again from them."""
+        line = self._lines.get(track_id)
+        off = self._off_line.setdefault(track_id, [])
+        if line is None:
+            off.clear()
+            return False
+        t_line, intercept, slope, spread = line
+        share = abs(sample[1] * (intercept + slope * (sample[0] - t_line)) - 1.0)
+        if share <= max(OUTLIER_SHARE, 4.0 * spread):
+            off.clear()
+            return False
+        off.append(sample)
+        if len(off) < self.params.min_samples:
+            return True
+        window = self._history[track_id]
+        window.clear()
+        for row in off[:-1]:
+            window.append(row)
+        off.clear()
+        del self._lines[track_id]
+        self._far.discard(track_id)
+        return False  # the last one goes in as any sample
+
     @staticmethod
     def _clipped(detection: Detection, frame_size: tuple[int, int]) -> bool:
         x, y, w, h = detection.bbox
@@ -250,6 +296,8 @@ class TimeToContact(Stage):
             del self._last_seen[track_id]
             self._history.pop(track_id, None)
             self._far.discard(track_id)
+            self._lines.pop(track_id, None)
+            self._off_line.pop(track_id, None)
 
     def _distance(self, ctx: FrameContext, detection: Detection) -> float | None:
         calibration = self.setup.calibration
