@@ -17,7 +17,11 @@ each (the first use of `track` imports scipy.optimize, about 0.3 s once per proc
 frames/s, the ratio of the full pipeline to detection only (goal: >= 0.9) and both against
 the bare loop.
 
+`--pipeline red-obstacle --clip samples/red-obstacle.mp4` measures the same for the default
+pipeline (one obstacle a frame) on the sample clip.
+
     python benchmarks/tracks_events.py [--frames 300] [--rounds 3] [--detection default|paper]
+        [--pipeline NAME] [--clip PATH]
 """
 
 from __future__ import annotations
@@ -100,9 +104,9 @@ def paper_track_pipeline() -> Path:
     return path
 
 
-def pipelines(detection_stages: str = "default") -> tuple[PipelineSpec, PipelineSpec]:
-    path = (paper_track_pipeline() if detection_stages == "paper"
-            else resolve_pipeline("red-obstacle-track"))
+def pipelines(detection_stages: str = "default", name: str = "red-obstacle-track"
+              ) -> tuple[PipelineSpec, PipelineSpec]:
+    path = (paper_track_pipeline() if detection_stages == "paper" else resolve_pipeline(name))
     full = load_pipeline_file(path, hfov_deg=80.0)
     detection = PipelineSpec(full.name, full.description, full.path,
                              [s for s in full.stages if s.name not in DECISION_STAGES])
@@ -129,9 +133,11 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--detection", choices=("default", "paper"), default="default")
+    parser.add_argument("--pipeline", default="red-obstacle-track")
+    parser.add_argument("--clip", type=Path, help="another clip (default: the rendered swarm)")
     args = parser.parse_args()
-    path = render_clip(args.frames)
-    detection, full = pipelines(args.detection)
+    path = args.clip or render_clip(args.frames)
+    detection, full = pipelines(args.detection, args.pipeline)
     runs = {"bare OpenCV loop": bare_loop, "detection only": in_process(detection),
             "with tracks and events": in_process(full)}
     rates: dict[str, list[float]] = {name: [] for name in runs}
@@ -143,9 +149,10 @@ def main() -> None:
         for name, job in runs.items():
             rates[name].append(timed(job, path))
     medians = {name: statistics.median(r) for name, r in rates.items()}
-    print(f"clip: {path.name}, {args.frames} frames 1280x720 H.264, 10 obstacles, "
-          f"{os.cpu_count()} cores, OpenCV {cv2.__version__}, median of {args.rounds} rounds, "
-          f"{args.detection} detection stages, load average {os.getloadavg()[0]:.1f}")
+    what = "" if args.clip else f", {args.frames} frames 1280x720 H.264, 10 obstacles"
+    print(f"clip: {path.name}{what}, pipeline {full.name}, {os.cpu_count()} cores, OpenCV "
+          f"{cv2.__version__}, median of {args.rounds} rounds, {args.detection} detection "
+          f"stages, load average {os.getloadavg()[0]:.1f}")
     for name, rate in medians.items():
         print(f"  {name:<24} {rate:8.1f} frames/s")
     bare = medians["bare OpenCV loop"]
