@@ -15,7 +15,10 @@ one-pixel steps). `ttc_s` is null, rather than wrong, while the window holds few
 `min_samples` frames or spans less than half of `window_s`; when the object is not
 approaching, the slope's relative standard error is above `max_slope_error`, or tau exceeds
 `max_ttc_s`; when this frame's size is itself off the line (the merge or occlusion is
-happening now) or fewer than 70 % of the window's samples are on it; when the object is
+happening now) or fewer than 70 % of the window's samples are on it. A size off the line the
+track's history last fitted (by 8 %, or four times that fit's spread) is kept out of the
+history; when that goes on for `min_samples` frames (the merge lasts), the history starts
+again from those sizes. `ttc_s` is also null when the object is
 smaller than `min_size_px` (its size still enters the history); when the box touches the
 frame edge (the window starts again); or when its width and height do not both grow (an
 object coming out from behind something grows along one axis only). With a calibration and
@@ -102,7 +105,7 @@ def _lines(t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]
     return (sum_u - slope * sum_t) / count, slope, sxx
 
 
-def _outliers(sizes: np.ndarray, t: np.ndarray, intercept: float, slope: float,
+def _inliers(sizes: np.ndarray, t: np.ndarray, intercept: float, slope: float,
               among: np.ndarray | None) -> np.ndarray:
     """Which samples are inliers: size within `OUTLIER_SHARE` of the line (or three robust
     standard deviations of the samples `among`, when those jitter more)."""
@@ -132,7 +135,7 @@ def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
     lines = _lines(t, u)
     if lines is None:
         return None
-    inliers = _outliers(sizes_px[:, 0], t, float(lines[0][0]), float(lines[1][0]), None)
+    inliers = _inliers(sizes_px[:, 0], t, float(lines[0][0]), float(lines[1][0]), None)
     kept: np.ndarray | None = None
     if not inliers.all():  # fit again without the outliers, and check against that line
         kept = inliers
@@ -141,7 +144,7 @@ def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
         lines = _lines(t[kept], u[kept])
         if lines is None:
             return None
-        inliers = _outliers(sizes_px[:, 0], t, float(lines[0][0]), float(lines[1][0]), kept)
+        inliers = _inliers(sizes_px[:, 0], t, float(lines[0][0]), float(lines[1][0]), kept)
     intercept, slope, sxx = lines
     a, b = float(intercept[0]), float(slope[0])
     last_inlier, inlier_share = bool(inliers[-1]), float(inliers.mean())
