@@ -173,3 +173,19 @@ def test_angles_from_a_calibration_and_from_a_field_of_view() -> None:
     calibration = Calibration((640, 360), FOCAL_PX / 2, FOCAL_PX / 2)  # scaled to the frames
     extra = _steer(StageSetup(base_dir=Path.cwd(), calibration=calibration), (939.5, 359.5))
     assert extra["angle_deg"][0] == pytest.approx(math.degrees(math.atan(300 / FOCAL_PX)))
+
+
+def test_the_sample_window_keeps_rows_in_order_through_growth_and_drops() -> None:
+    from aerovis.tracking.samples import SampleWindow
+
+    window = SampleWindow(2, capacity=4)
+    for i in range(10):
+        window.append((i / 10, float(i)))
+        window.drop_before(i / 10 - 0.25)  # keeps the last three rows
+    assert len(window) == 3 and window.rows()[:, 1].tolist() == [7.0, 8.0, 9.0]
+    assert window.rows(since=0.8)[:, 1].tolist() == [8.0, 9.0]
+    for i in range(10, 30):  # more rows than the capacity, nothing dropped: it grows
+        window.append((i / 10, float(i)))
+    assert window.rows()[:, 1].tolist() == [float(v) for v in range(7, 30)]
+    window.clear()
+    assert len(window) == 0 and window.rows(since=0.0).shape == (0, 2)
