@@ -5,23 +5,30 @@ An object of size S at distance Z covers s = f S / Z pixels, so 1/s = Z / (f S) 
 linearly in time while the object approaches at a constant speed, and reaches zero at
 contact. Over the last `window_s` seconds of a track (twice that when contact is more than
 two windows away: slow growth needs a longer baseline), 1/s with s = sqrt(area_px) is fitted
-by least squares against `t`; the line's zero gives the time to contact at the current frame,
-tau = -(1/s now) / slope, without the half-window lag of a finite difference.
+against `t`; the line's zero gives the time to contact at the current frame, tau = -(1/s
+now) / slope, without the half-window lag of a finite difference.
 
-`ttc_s` is null while the window holds fewer than `min_samples` frames or spans less than
-half of `window_s`; when the object is not approaching, the slope's relative standard error
-is above `max_slope_error` (jitter), or tau exceeds `max_ttc_s`; when the object is smaller
-than `min_size_px` (its growth is lost in a pixel or two of jitter); after a jump in size of
-more than a fifth between frames (a merge with a neighbour or an occlusion: the window
-starts again); when the box touches the frame edge; or when its width and height do not both
-grow (an object coming out from behind something grows along one axis only). With a
-calibration and the object's true width `size_m`, `distance_m` = fx * size_m / box width.
+The fit is robust: samples off the line by more than 8 % of the size (frames where the blob
+merged with a neighbour or was half hidden) are left out and the line fitted again, and the
+slope's standard error counts the residuals' autocorrelation (a small object grows in
+one-pixel steps). `ttc_s` is null, rather than wrong, while the window holds fewer than
+`min_samples` frames or spans less than half of `window_s`; when the object is not
+approaching, the slope's relative standard error is above `max_slope_error`, or tau exceeds
+`max_ttc_s`; when this frame's size is itself off the line (the merge or occlusion is
+happening now) or fewer than 70 % of the window's samples are on it. A size off the line the
+track's history last fitted (by 8 %, or four times that fit's spread) is kept out of the
+history; when that goes on for `min_samples` frames (the merge lasts), the history starts
+again from those sizes. `ttc_s` is also null when the object is
+smaller than `min_size_px` (its size still enters the history); when the box touches the
+frame edge (the window starts again); or when its width and height do not both grow (an
+object coming out from behind something grows along one axis only). With a calibration and
+the object's true width `size_m`, `distance_m` = fx * size_m / box width.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 from pydantic import Field
@@ -29,13 +36,16 @@ from pydantic import Field
 from aerovis.calibration import Calibration
 from aerovis.frame import Detection
 from aerovis.stages.base import FrameContext, Params, Stage, StageSetup, register
+from aerovis.tracking.samples import SampleWindow
 
 #: Times to contact from the width and from the height must be within this factor of the
 #: area's.
 AXIS_AGREEMENT = 2.0
-#: A size change between two frames larger than this share is not growth (a merge with a
-#: neighbour, an occlusion): the window starts again.
-MAX_JUMP = 0.2
+#: A sample whose size is off the fitted line by more than this share is an outlier (a
+#: merge, an occlusion), left out of the fit.
+OUTLIER_SHARE = 0.08
+#: The fit needs at least this share of the window's samples on its line.
+MIN_INLIER_SHARE = 0.7
 #: Beyond this many windows from contact, the fit uses this many windows of history.
 LONG_WINDOWS = 2.0
 #: A track unseen this many windows is forgotten.
@@ -60,22 +70,100 @@ def fit_time_to_contact(times_s: np.ndarray, sizes_px: np.ndarray,
                         max_slope_error: float = math.inf) -> float | None:
     """Time to contact at the last sample from 1/size fitted linearly in time, or None when
     the object is not approaching or the fit is too uncertain."""
-    t = times_s - times_s[-1]
-    u = 1.0 / sizes_px
-    t_mean = t.mean()
-    sxx = float(((t - t_mean) ** 2).sum())
+    fit = robust_fit(times_s, sizes_px[:, None] if sizes_px.ndim == 1 else sizes_px)
+    if fit is None or fit.slope_error > max_slope_error or not fit.last_inlier:
+        return None
+    return fit.ttc_s[0]
+
+
+@dataclass(frozen=True, slots=True)
+class ContactFit:
+    """1/size against time fitted over a window: the time to contact of each size column,
+    the first column's relative slope error and whether its last sample fits the line."""
+
+    ttc_s: list[float | None]
+    slope_error: float
+    last_inlier: bool
+    inlier_share: float
+    #: The first column's line, 1/size = intercept + slope * (t - last sample's t).
+    intercept: float = math.nan
+    slope: float = math.nan
+    #: Root mean square of the kept samples' relative size deviations from the line.
+    spread: float = 0.0
+
+
+def _lines(t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """Least-squares lines u = a + b t, one per column of u: (a, b, sum of squared time
+    deviations), or None when the times do not spread."""
+    count = len(t)
+    sum_t = float(t.sum())
+    sxx = float(t @ t) - sum_t * sum_t / count
     if sxx <= 0:
         return None
-    slope = float(((t - t_mean) * (u - u.mean())).sum()) / sxx
-    if slope >= 0:
+    sum_u = u.sum(axis=0)
+    slope = (t @ u - sum_t * sum_u / count) / sxx
+    return (sum_u - slope * sum_t) / count, slope, sxx
+
+
+def _inliers(sizes: np.ndarray, t: np.ndarray, intercept: float, slope: float,
+              among: np.ndarray | None) -> np.ndarray:
+    """Which samples are inliers: size within `OUTLIER_SHARE` of the line (or three robust
+    standard deviations of the samples `among`, when those jitter more)."""
+    share = np.abs(sizes * (intercept + slope * t) - 1.0)
+    limit = OUTLIER_SHARE
+    if float(share.max()) > limit:  # the spread matters only when something is beyond
+        pool = share if among is None else share[among]
+        middle = len(pool) // 2  # the median (upper for an even count), cheaply
+        limit = max(limit, 3.0 * 1.4826 * float(np.partition(pool, middle)[middle]))
+    return share <= limit
+
+
+def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
+    """Fit 1/size against time for every column of `sizes_px` (n x k), the first column
+    deciding which samples are outliers.
+
+    Samples whose size is off the line by more than `OUTLIER_SHARE` (and three robust
+    standard deviations) are left out and the lines fitted again: a few frames where the blob
+    merged with a neighbour or was half hidden do not bend the line. The slope's standard
+    error is inflated by the residuals' lag-one autocorrelation: a small object's size grows
+    in one-pixel steps, whose residuals are not independent, and the plain error would claim
+    a precision the staircase does not have."""
+    if len(times_s) < 3:
         return None
-    intercept = float(u.mean()) - slope * t_mean  # 1/s fitted at the last sample (t = 0)
-    residuals = u - (intercept + slope * t)
-    dof = len(t) - 2
-    slope_se = math.sqrt(float((residuals**2).sum()) / dof / sxx) if dof > 0 else math.inf
-    if slope_se > max_slope_error * -slope or intercept <= 0:
+    t = times_s - times_s[-1]
+    u = 1.0 / sizes_px
+    lines = _lines(t, u)
+    if lines is None:
         return None
-    return intercept / -slope
+    inliers = _inliers(sizes_px[:, 0], t, float(lines[0][0]), float(lines[1][0]), None)
+    kept: np.ndarray | None = None
+    if not inliers.all():  # fit again without the outliers, and check against that line
+        kept = inliers
+        if kept.sum() < 3:
+            return None
+        lines = _lines(t[kept], u[kept])
+        if lines is None:
+            return None
+        inliers = _inliers(sizes_px[:, 0], t, float(lines[0][0]), float(lines[1][0]), kept)
+    intercept, slope, sxx = lines
+    a, b = float(intercept[0]), float(slope[0])
+    last_inlier, inlier_share = bool(inliers[-1]), float(inliers.mean())
+    residuals = u[:, 0] - (a + b * t) if kept is None else (u[:, 0] - (a + b * t))[kept]
+    dof = len(residuals) - 2
+    sizes_kept = sizes_px[:, 0] if kept is None else sizes_px[kept, 0]
+    deviations = residuals * sizes_kept
+    spread = math.sqrt(float(deviations @ deviations) / len(deviations))
+    if dof <= 0 or b >= 0:
+        return ContactFit([None] * u.shape[1], math.inf, last_inlier, inlier_share, a, b, spread)
+    squares = float(residuals @ residuals)
+    variance = squares / dof
+    if len(residuals) > 3 and squares > 0:
+        lag = min(max(float(residuals[1:] @ residuals[:-1]) / squares, 0.0), 0.9)
+        variance *= (1.0 + lag) / (1.0 - lag)
+    slope_error = math.sqrt(variance / sxx) / -b
+    ttc = [a_k / -b_k if b_k < 0 and a_k > 0 else None
+           for a_k, b_k in zip(intercept.tolist(), slope.tolist(), strict=True)]
+    return ContactFit(ttc, slope_error, last_inlier, inlier_share, a, b, spread)
 
 
 @register
@@ -96,8 +184,14 @@ class TimeToContact(Stage):
         return frozenset(self.params.labels or ())
 
     def reset(self) -> None:
-        self._history: dict[int, deque[tuple[float, float]]] = {}
+        self._history: dict[int, SampleWindow] = {}
         self._last_seen: dict[int, float] = {}
+        #: Tracks whose last estimate was more than LONG_WINDOWS windows from contact.
+        self._far: set[int] = set()
+        #: Each track's last fitted line: (time of its last sample, intercept, slope, spread).
+        self._lines: dict[int, tuple[float, float, float, float]] = {}
+        #: Each track's recent samples off its line, in a row (a merge, an occlusion).
+        self._off_line: dict[int, list[tuple[float, float, float, float]]] = {}
 
     def process(self, ctx: FrameContext) -> None:
         p: TimeToContactParams = self.params
@@ -119,40 +213,80 @@ class TimeToContact(Stage):
         track_id = detection.extra.get("track_id")
         if track_id is None or detection.area_px <= 0:
             return None
-        window = self._history.setdefault(track_id, deque())
+        window = self._history.get(track_id)
+        if window is None:
+            window = self._history[track_id] = SampleWindow(4)
         self._last_seen[track_id] = t
         if self._clipped(detection, frame_size):
             window.clear()  # a box cut by the frame edge grows as it enters: not an approach
+            self._lines.pop(track_id, None)
             return None
         _, _, w, h = detection.bbox
         size = math.sqrt(detection.area_px)
+        sample = (t, size, float(w), float(h))
+        if self._off_its_line(track_id, sample):
+            return None  # held out of the history: null rather than a wrong value
+        window.append(sample)
+        window.drop_before(t - LONG_WINDOWS * p.window_s)
         if size < p.min_size_px:
-            return None  # a few pixels of blob jitter swamp its growth
-        if window and abs(size / window[-1][1] - 1) > MAX_JUMP:
-            window.clear()  # merged with a neighbour or half hidden: start a new window
-        window.append((t, size, float(w), float(h)))
-        while window and window[0][0] < t - LONG_WINDOWS * p.window_s:
-            window.popleft()
-        samples = np.array(window)
-        recent = samples[samples[:, 0] >= t - p.window_s]
+            # a few pixels of blob jitter swamp its growth; its size still goes into the
+            # history, the baseline of the estimates once it is larger
+            return None
+        recent = window.rows(since=t - p.window_s)
         if len(recent) < p.min_samples or t - recent[0, 0] < p.window_s / 2:
             return None
-        ttc = fit_time_to_contact(recent[:, 0], recent[:, 1], p.max_slope_error)
-        if ttc is not None and ttc > LONG_WINDOWS * p.window_s:
-            # far from contact the object grows slowly: fit the longer history, which a
-            # constant speed leaves unbiased and which halves the jitter
-            ttc = fit_time_to_contact(samples[:, 0], samples[:, 1], p.max_slope_error)
-            recent = samples
+        # Far from contact the object grows slowly: fit the longer history, which a constant
+        # speed leaves unbiased and which halves the jitter. Which one follows the previous
+        # frame's estimate, so that each frame needs one fit.
+        samples = window.rows() if track_id in self._far else recent
+        fit = robust_fit(samples[:, 0], samples[:, 1:])
+        if fit is not None and math.isfinite(fit.slope):
+            self._lines[track_id] = (t, fit.intercept, fit.slope, fit.spread)
+        if fit is not None and fit.ttc_s[0] is not None and (
+                fit.ttc_s[0] > LONG_WINDOWS * p.window_s):
+            self._far.add(track_id)
+        else:
+            self._far.discard(track_id)
+        if (fit is None or not fit.last_inlier or fit.inlier_share < MIN_INLIER_SHARE
+                or fit.slope_error > p.max_slope_error):
+            return None  # not approaching, too uncertain, or this frame's size is off the line
+        ttc = fit.ttc_s[0]
         if ttc is None or ttc > p.max_ttc_s:
             return None
-        samples = recent
         # Width and height must both grow like the area does: an object coming out from
         # behind something grows along one axis only.
-        for column in (2, 3):
-            along = fit_time_to_contact(samples[:, 0], samples[:, column])
+        for along in fit.ttc_s[1:]:
             if along is None or not ttc / AXIS_AGREEMENT <= along <= ttc * AXIS_AGREEMENT:
                 return None
         return round(ttc, 3)
+
+    def _off_its_line(self, track_id: int, sample: tuple[float, float, float, float]) -> bool:
+        """Whether this frame's size is off the line the track's history fits (by more than
+        `OUTLIER_SHARE`, or four times the fit's own spread), so it is kept out of the
+        history: a blob that merged with a neighbour or is half hidden. Off-line samples
+        that go on for `min_samples` frames are the object's new look (the merge lasts):
+        the history starts again from them."""
+        line = self._lines.get(track_id)
+        off = self._off_line.setdefault(track_id, [])
+        if line is None:
+            off.clear()
+            return False
+        t_line, intercept, slope, spread = line
+        share = abs(sample[1] * (intercept + slope * (sample[0] - t_line)) - 1.0)
+        if share <= max(OUTLIER_SHARE, 4.0 * spread):
+            off.clear()
+            return False
+        off.append(sample)
+        if len(off) < self.params.min_samples:
+            return True
+        window = self._history[track_id]
+        window.clear()
+        for row in off[:-1]:
+            window.append(row)
+        off.clear()
+        del self._lines[track_id]
+        self._far.discard(track_id)
+        return False  # the last one goes in as any sample
 
     @staticmethod
     def _clipped(detection: Detection, frame_size: tuple[int, int]) -> bool:
@@ -164,6 +298,9 @@ class TimeToContact(Stage):
         for track_id in [k for k, seen in self._last_seen.items() if seen < horizon]:
             del self._last_seen[track_id]
             self._history.pop(track_id, None)
+            self._far.discard(track_id)
+            self._lines.pop(track_id, None)
+            self._off_line.pop(track_id, None)
 
     def _distance(self, ctx: FrameContext, detection: Detection) -> float | None:
         calibration = self.setup.calibration
