@@ -1,7 +1,9 @@
 """The detect loop: sources through a pipeline into sinks, one record per frame.
 
-Decoding runs a few frames ahead on a reader thread; a source that breaks mid-way (a
-truncated video) ends with a warning and the next source goes on, and the run reports it.
+Decoding runs a few frames ahead on a reader thread, and the pipeline's concurrent leading
+stages of a file's upcoming frames on worker threads (one per core); records keep frame order.
+A source that breaks mid-way (a truncated video) ends with a warning and the next source goes
+on, and the run reports it.
 A live stream that goes quiet ends the same way: UDP carries no end of stream, so a sender
 that stopped and a lost link look alike, and the run reports the loss (exit 4) after its
 summary; `--max-frames` is how a run on a finite stream ends normally.
@@ -17,6 +19,7 @@ from typing import Any, Protocol
 from aerovis.errors import InputError, StreamError
 from aerovis.frame import event_record, frame_record
 from aerovis.pipeline.runtime import PipelineRunner
+from aerovis.pipeline.workers import StageWorkers, default_threads
 from aerovis.sinks.frames import FrameSink, deliver
 from aerovis.sources.base import Source
 from aerovis.sources.prefetch import Prefetcher
@@ -67,12 +70,16 @@ def run_detect(
     stop_requested: Callable[[], bool] = lambda: False,
     prefetch_depth: int = 4,
     fail: Callable[[str], None] | None = None,
+    stage_threads: int | None = None,
 ) -> RunStats:
     """Process every selected frame of every source; write each frame's record to all sinks.
 
     `fail` reports a source that broke off (the run goes on with the next and ends with exit
-    3); unlike `warn` it must not be silenced by `-q`."""
+    3); unlike `warn` it must not be silenced by `-q`. `stage_threads` worker threads run the
+    pipeline's concurrent leading stages of a file source's upcoming frames (None: one per
+    core; 0: every stage on this thread)."""
     fail = fail or warn
+    threads = default_threads() if stage_threads is None else stage_threads
     progress = progress or NoProgress()
     stats = RunStats()
     started = time.perf_counter()
@@ -87,10 +94,14 @@ def run_detect(
         reader: Prefetcher[Any] | Iterator[Any] = (
             iter(source) if live else Prefetcher(source, depth=prefetch_depth)
         )
+        workers = (StageWorkers(runner, reader, threads)
+                   if not live and threads > 0 and runner.concurrent_stages else None)
+        contexts = iter(workers) if workers else (runner.begin(frame) for frame in reader)
         frames_before = stats.frames
         try:
-            for frame in reader:
-                result = runner.process_frame(frame)
+            for ctx in contexts:
+                result = runner.finish(ctx)
+                frame = ctx.frame
                 detections = result.detections
                 record = frame_record(frame, detections, result.fields)
                 deliver(sinks, frame, record)
@@ -113,6 +124,8 @@ def run_detect(
             stats.streams_lost.append(error.one_line())
             fail(error.one_line())
         finally:
+            if workers is not None:
+                workers.close()
             reader.close()  # type: ignore[union-attr]
             _report_stream_losses(source, warn)
         if stats.frames == frames_before and not live and not stop_requested():

@@ -1,7 +1,14 @@
-"""Run a loaded pipeline on frames, timing each stage when asked."""
+"""Run a loaded pipeline on frames, timing each stage when asked.
+
+A frame goes through the stages in two parts: `begin` runs the leading stages that may work
+on several frames at once (`Stage.concurrent`), `finish` the rest and collects the result.
+`process_frame` does both on the calling thread; the detect loop runs `begin` of upcoming
+frames on worker threads (`aerovis.pipeline.workers`) so that two cores share the stages.
+"""
 
 from __future__ import annotations
 
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -10,7 +17,7 @@ from typing import Any
 
 from aerovis.frame import Detection, Frame
 from aerovis.pipeline.loader import PipelineSpec
-from aerovis.stages.base import FrameContext
+from aerovis.stages.base import FrameContext, Stage
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,6 +39,17 @@ class StageTiming:
     seconds: float = 0.0
 
 
+def concurrent_prefix(stages: list[Stage]) -> int:
+    """How many leading stages may run on several frames at once: concurrent ones, up to the
+    first that is not (or that keeps state across frames, whatever it declares)."""
+    count = 0
+    for stage in stages:
+        if not stage.concurrent or stage.stateful:
+            break
+        count += 1
+    return count
+
+
 @dataclass
 class PipelineRunner:
     """Applies the stages of a pipeline to one frame at a time."""
@@ -43,11 +61,15 @@ class PipelineRunner:
     timings: list[StageTiming] = field(init=False)
     #: How many frames raised each non-fatal warning (e.g. no distance).
     warnings: Counter[str] = field(init=False, default_factory=Counter)
+    #: The leading stages `begin` runs (they may run on worker threads).
+    concurrent_stages: int = field(init=False)
+    _timing_lock: threading.Lock = field(init=False, repr=False, default_factory=threading.Lock)
 
     def __post_init__(self) -> None:
         self.timings = [
             StageTiming(f"{i}:{stage.name}") for i, stage in enumerate(self.spec.stages)
         ]
+        self.concurrent_stages = concurrent_prefix(self.spec.stages)
 
     @property
     def stateful(self) -> bool:
@@ -65,16 +87,33 @@ class PipelineRunner:
 
     def process_frame(self, frame: Frame) -> FrameResult:
         """The detections of one frame and the frame-level fields its stages set."""
+        return self.finish(self.begin(frame))
+
+    def begin(self, frame: Frame) -> FrameContext:
+        """A frame's context after the concurrent leading stages; safe to call for several
+        frames at once on different threads."""
         distance = self.distance_of(frame) if self.distance_of is not None else None
         ctx = FrameContext(frame=frame, image=frame.image, distance_m=distance)
-        if not self.profile:
-            for stage in self.spec.stages:
-                stage.process(ctx)
-        else:
-            for stage, timing in zip(self.spec.stages, self.timings, strict=True):
-                started = time.perf_counter()
-                stage.process(ctx)
-                timing.seconds += time.perf_counter() - started
-                timing.calls += 1
+        self._run(ctx, 0, self.concurrent_stages)
+        return ctx
+
+    def finish(self, ctx: FrameContext) -> FrameResult:
+        """Run the remaining stages on a begun frame, in frame order, and collect its result."""
+        self._run(ctx, self.concurrent_stages, len(self.spec.stages))
         self.warnings.update(set(ctx.warnings))
         return FrameResult(ctx.detections, ctx.fields, ctx.events)
+
+    def _run(self, ctx: FrameContext, start: int, stop: int) -> None:
+        stages = self.spec.stages
+        if not self.profile:
+            for index in range(start, stop):
+                stages[index].process(ctx)
+            return
+        for index in range(start, stop):
+            started = time.perf_counter()
+            stages[index].process(ctx)
+            elapsed = time.perf_counter() - started
+            timing = self.timings[index]
+            with self._timing_lock:
+                timing.seconds += elapsed
+                timing.calls += 1

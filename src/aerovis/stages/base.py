@@ -4,7 +4,8 @@ A stage is registered by name. Its parameters are a pydantic model that refuses 
 and coerces nothing (YAML is already typed: `2.0` is not an iteration count). Heavy resources
 load once in `__init__`; `process` runs per frame. A stage that keeps state across the frames
 of one source (persistence, tracks) sets `stateful` and clears that state in `reset`, which the
-runner calls at the start of every source; other stages keep no state between frames.
+runner calls at the start of every source; other stages keep no state between frames. A stage
+that is safe to run on several frames at once on different threads sets `concurrent`.
 """
 
 from __future__ import annotations
@@ -94,6 +95,10 @@ class Stage:
     writes: ClassVar[tuple[str, ...]] = ()
     #: True when `process` keeps state from one frame to the next of the same source.
     stateful: ClassVar[bool] = False
+    #: True when `process` may run on several frames at once on different threads: it only
+    #: reads its parameters and what it built in `__init__`, and writes only into `ctx`.
+    #: The detect loop runs such leading stages of upcoming frames on worker threads.
+    concurrent: ClassVar[bool] = False
 
     def __init__(self, params: Any, setup: StageSetup) -> None:
         self.params = params

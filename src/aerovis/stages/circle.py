@@ -37,6 +37,7 @@ class EnclosingCircle(Stage):
     Params = EnclosingCircleParams
     reads = ("contours",)
     writes = ("contours",)
+    concurrent = True
 
     def process(self, ctx: FrameContext) -> None:
         p: EnclosingCircleParams = self.params

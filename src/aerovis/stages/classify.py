@@ -74,6 +74,7 @@ class Classify(Stage):
     Params = ClassifyParams
     reads = ("contours",)
     writes = ("contours",)
+    concurrent = True
 
     def __init__(self, params: ClassifyParams, setup: StageSetup) -> None:
         super().__init__(params, setup)

@@ -69,6 +69,7 @@ class HsvMask(Stage):
     Params = HsvMaskParams
     reads = ("image",)
     writes = ("hsv", "mask")
+    concurrent = True
 
     def __init__(self, params: HsvMaskParams, setup: StageSetup) -> None:
         super().__init__(params, setup)

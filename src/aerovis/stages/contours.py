@@ -69,6 +69,7 @@ class Contours(Stage):
     Params = ContoursParams
     reads = ("mask",)
     writes = ("contours",)
+    concurrent = True
 
     def __init__(self, params: ContoursParams, setup: StageSetup) -> None:
         super().__init__(params, setup)

@@ -28,6 +28,7 @@ class Canny(Stage):
     Params = CannyParams
     reads = ("gray",)
     writes = ("edges",)
+    concurrent = True
 
     def process(self, ctx: FrameContext) -> None:
         p: CannyParams = self.params

@@ -23,6 +23,7 @@ class Emit(Stage):
     Params = EmitParams
     reads = ("contours",)
     writes = ("detections",)
+    concurrent = True
 
     def labels_emitted(self) -> frozenset[str]:
         return frozenset({self.params.label})

@@ -35,6 +35,7 @@ class Blur(Stage):
     Params = BlurParams
     reads = ("image",)
     writes = ("image",)
+    concurrent = True
 
     def process(self, ctx: FrameContext) -> None:
         p: BlurParams = self.params
@@ -55,6 +56,7 @@ class Gray(Stage):
     Params = GrayParams
     reads = ("image",)
     writes = ("gray",)
+    concurrent = True
 
     def process(self, ctx: FrameContext) -> None:
         ctx.gray = cv2.cvtColor(ctx.image, cv2.COLOR_BGR2GRAY)

@@ -128,6 +128,7 @@ class HsvHysteresis(Stage):
     Params = HsvHysteresisParams
     reads = ("image",)
     writes = ("mask",)
+    concurrent = True
 
     def __init__(self, params: HsvHysteresisParams, setup: StageSetup) -> None:
         super().__init__(params, setup)

@@ -156,6 +156,7 @@ class NormalizeLight(Stage):
     Params = NormalizeLightParams
     reads = ("image",)
     writes = ("image",)
+    concurrent = True
 
     def process(self, ctx: FrameContext) -> None:
         table = light_table(ctx.image, self.params)[0]

@@ -38,6 +38,7 @@ class Morphology(Stage):
     Params = MorphologyParams
     reads = ("mask",)
     writes = ("mask",)
+    concurrent = True
 
     def __init__(self, params: MorphologyParams, setup: StageSetup) -> None:
         super().__init__(params, setup)

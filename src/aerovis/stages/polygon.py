@@ -32,6 +32,7 @@ class Polygon(Stage):
     Params = PolygonParams
     reads = ("contours",)
     writes = ("contours", "polygons")
+    concurrent = True
 
     def process(self, ctx: FrameContext) -> None:
         p: PolygonParams = self.params

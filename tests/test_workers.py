@@ -1,0 +1,153 @@
+"""Stages on worker threads: the same records in the same order, a bounded look-ahead, and a
+source or stage that fails mid-way fails at the same frame as without workers."""
+
+from __future__ import annotations
+
+import random
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from aerovis.errors import InputError
+from aerovis.frame import Frame
+from aerovis.pipeline.loader import load_pipeline_file
+from aerovis.pipeline.runtime import PipelineRunner, concurrent_prefix
+from aerovis.pipeline.shipped import resolve_pipeline
+from aerovis.pipeline.workers import StageWorkers
+from aerovis.run import run_detect
+from aerovis.sources.base import FrameSelection
+from aerovis.sources.images import ImageSequenceSource, natural_key
+from aerovis.sources.video import VideoSource
+
+from conftest import CLIP, SAMPLES
+
+
+class Collect:
+    """A sink that keeps every record."""
+
+    def __init__(self) -> None:
+        self.records: list[dict[str, Any]] = []
+
+    def write(self, record: dict[str, Any]) -> None:
+        self.records.append(record)
+
+
+def records_of(pipeline: str, source: Any, threads: int) -> list[dict[str, Any]]:
+    runner = PipelineRunner(load_pipeline_file(resolve_pipeline(pipeline)))
+    sink = Collect()
+    stats = run_detect(runner, [source], [sink], stage_threads=threads)
+    assert stats.frames == len(sink.records)
+    return sink.records
+
+
+@pytest.mark.parametrize("pipeline", ["red-obstacle-paper", "red-obstacle", "entry-points",
+                                      "entry-points-paper"])
+def test_workers_give_the_records_of_a_single_thread(pipeline: str) -> None:
+    """Same process, same decoded frames: the records must be equal, in the same order."""
+    selection = FrameSelection(max_frames=60)
+    alone = records_of(pipeline, VideoSource(CLIP, selection), threads=0)
+    assert len(alone) == 60
+    assert any(r["detections"] for r in alone)
+    for threads in (1, 2, 3):
+        assert records_of(pipeline, VideoSource(CLIP, selection), threads) == alone
+
+
+def test_workers_on_an_image_folder_keep_file_order() -> None:
+    paths = sorted((SAMPLES / "facades").glob("*.jpg"), key=natural_key)
+
+    def folder() -> ImageSequenceSource:
+        return ImageSequenceSource("facades", paths, FrameSelection())
+
+    alone = records_of("entry-points", folder(), threads=0)
+    assert [r["source"] for r in alone] == [str(p) for p in paths]
+    assert sum(len(r["detections"]) for r in alone) > 10
+    assert records_of("entry-points", folder(), threads=2) == alone
+
+
+def test_concurrent_stages_end_at_the_first_stateful_one() -> None:
+    track = load_pipeline_file(resolve_pipeline("red-obstacle-track"))
+    names = [stage.name for stage in track.stages]
+    assert concurrent_prefix(track.stages) == names.index("track")
+    person = load_pipeline_file(resolve_pipeline("person"))
+    assert concurrent_prefix(person.stages) == 0  # one network, not shared across threads
+
+
+class SlowBegin:
+    """Stands in for a runner: `begin` takes a random time, so later frames often finish
+    first; it records how far ahead of the consumer the frames were read."""
+
+    def __init__(self, fail_at: int | None = None) -> None:
+        self.fail_at = fail_at
+        self.read = 0
+        self.lock = threading.Lock()
+
+    def frames(self, count: int, break_after: int | None = None) -> Iterator[Frame]:
+        image = np.zeros((4, 4, 3), np.uint8)
+        for index in range(count):
+            if break_after is not None and index == break_after:
+                raise InputError("clip.mp4: the video ended early", "re-copy it")
+            with self.lock:
+                self.read += 1
+            yield Frame("clip.mp4", index, None, image)
+
+    def begin(self, frame: Frame) -> Frame:
+        time.sleep(random.uniform(0, 0.004))
+        if frame.index == self.fail_at:
+            raise ValueError(f"stage failed on frame {frame.index}")
+        return frame
+
+
+def test_frames_come_out_in_order_with_a_bounded_look_ahead() -> None:
+    runner = SlowBegin()
+    workers = StageWorkers(runner, runner.frames(200), threads=3, ahead=5)  # type: ignore[arg-type]
+    seen = []
+    try:
+        for frame in workers:
+            seen.append(frame.index)  # type: ignore[attr-defined]
+            assert runner.read <= len(seen) + 5
+    finally:
+        workers.close()
+    assert seen == list(range(200))
+
+
+def test_a_source_that_breaks_hands_out_the_frames_before_it_first() -> None:
+    runner = SlowBegin()
+    workers = StageWorkers(runner, runner.frames(50, break_after=17), threads=2)  # type: ignore[arg-type]
+    seen = []
+    with pytest.raises(InputError):
+        for frame in workers:
+            seen.append(frame.index)  # type: ignore[attr-defined]
+    workers.close()
+    assert seen == list(range(17))
+
+
+def test_a_failing_stage_fails_at_its_frame() -> None:
+    runner = SlowBegin(fail_at=9)
+    workers = StageWorkers(runner, runner.frames(50), threads=2)  # type: ignore[arg-type]
+    seen = []
+    with pytest.raises(ValueError, match="frame 9"):
+        for frame in workers:
+            seen.append(frame.index)  # type: ignore[attr-defined]
+    workers.close()
+    assert seen == list(range(9))
+
+
+def test_a_truncated_video_keeps_its_records_with_workers(tmp_path: Path) -> None:
+    cut = tmp_path / "cut.mp4"
+    data = CLIP.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    failures: list[str] = []
+    runner = PipelineRunner(load_pipeline_file(resolve_pipeline("red-obstacle-paper")))
+    alone, with_workers = Collect(), Collect()
+    for sink, threads in ((alone, 0), (with_workers, 2)):
+        stats = run_detect(runner, [VideoSource(cut, FrameSelection())], [sink],
+                           fail=failures.append, stage_threads=threads)
+        assert stats.read_failures
+    assert len(failures) == 2 and "truncated or corrupt" in failures[1]
+    assert 0 < len(with_workers.records) < 150
+    assert with_workers.records == alone.records
