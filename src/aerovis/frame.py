@@ -63,6 +63,9 @@ class Detection:
 
 def _plain(value: Any) -> Any:
     """Convert numpy scalars and tuples into JSON-ready Python values (floats to 3 places)."""
+    kind = type(value)
+    if kind is int or kind is str or value is None:  # most values (polygon vertices): as is
+        return value
     if isinstance(value, bool | np.bool_):
         return bool(value)
     if isinstance(value, int | np.integer):

@@ -20,7 +20,7 @@ from aerovis.errors import InputError, StreamError
 from aerovis.frame import event_record, frame_record
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.workers import StageWorkers, default_threads
-from aerovis.sinks.frames import FrameSink, deliver
+from aerovis.sinks.frames import FrameSink, deliver, frame_sink_flags
 from aerovis.sources.base import Source
 from aerovis.sources.prefetch import Prefetcher
 
@@ -80,6 +80,7 @@ def run_detect(
     core; 0: every stage on this thread)."""
     fail = fail or warn
     threads = default_threads() if stage_threads is None else stage_threads
+    picture_sinks = frame_sink_flags(sinks)
     progress = progress or NoProgress()
     stats = RunStats()
     started = time.perf_counter()
@@ -104,11 +105,11 @@ def run_detect(
                 frame = ctx.frame
                 detections = result.detections
                 record = frame_record(frame, detections, result.fields)
-                deliver(sinks, frame, record)
+                deliver(sinks, frame, record, picture_sinks)
                 for event in result.events:  # after their frame's record, in order
                     event_line = event_record(frame, event)
-                    for sink in sinks:
-                        if not isinstance(sink, FrameSink):  # pictures carry no events
+                    for sink, pictures in zip(sinks, picture_sinks, strict=True):
+                        if not pictures:  # pictures carry no events
                             sink.write(event_line)
                 stats.events += len(result.events)
                 stats.frames += 1

@@ -22,10 +22,18 @@ class FrameSink(Protocol):
     def close(self) -> None: ...
 
 
-def deliver(sinks: Sequence[Any], frame: Frame, record: dict[str, Any]) -> None:
-    """Give one processed frame's record (and, to frame sinks, the frame) to every sink."""
-    for sink in sinks:
-        if isinstance(sink, FrameSink):
+def frame_sink_flags(sinks: Sequence[Any]) -> list[bool]:
+    """Which of the sinks take the frame too (checking a protocol costs microseconds: the
+    detect loop asks once per run, not per frame)."""
+    return [isinstance(sink, FrameSink) for sink in sinks]
+
+
+def deliver(sinks: Sequence[Any], frame: Frame, record: dict[str, Any],
+            flags: Sequence[bool] | None = None) -> None:
+    """Give one processed frame's record (and, to frame sinks, the frame) to every sink;
+    `flags` are `frame_sink_flags(sinks)`, when already known."""
+    for sink, takes_frame in zip(sinks, flags or frame_sink_flags(sinks), strict=True):
+        if takes_frame:
             sink.write_frame(frame, record)
         else:
             sink.write(record)

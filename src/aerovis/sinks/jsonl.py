@@ -16,10 +16,14 @@ from typing import Any, BinaryIO, TextIO
 
 from aerovis.errors import OutputError
 
+#: One encoder for every line: `json.dumps` with options builds a new one per call. Records
+#: are trees built per frame, never circular, so the circular-reference check is skipped.
+_ENCODER = json.JSONEncoder(ensure_ascii=False, allow_nan=False, check_circular=False)
+
 
 def encode_record(record: dict[str, Any]) -> str:
     """One record as a single JSON line (NaN refused: the output must be valid JSON)."""
-    return json.dumps(record, ensure_ascii=False, allow_nan=False) + "\n"
+    return _ENCODER.encode(record) + "\n"
 
 
 def _strerror(exc: OSError) -> str:

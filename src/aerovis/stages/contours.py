@@ -50,16 +50,17 @@ class ContoursParams(Params):
         return self
 
 
-def blob_from_contour(points: np.ndarray) -> Blob:
-    """Measure one contour: area, upright box, and moments centroid (box centre if flat)."""
+def blob_from_contour(points: np.ndarray, area_px: float | None = None) -> Blob:
+    """Measure one contour: area (unless given), upright box, and moments centroid (box
+    centre if flat)."""
     moments = cv2.moments(points)
     x, y, w, h = cv2.boundingRect(points)
     if moments["m00"] > 0:
         center = (moments["m10"] / moments["m00"], moments["m01"] / moments["m00"])
     else:
         center = (x + w / 2.0, y + h / 2.0)
-    return Blob(points=points, area_px=float(cv2.contourArea(points)), bbox=(x, y, w, h),
-                center=center)
+    area = float(cv2.contourArea(points)) if area_px is None else area_px
+    return Blob(points=points, area_px=area, bbox=(x, y, w, h), center=center)
 
 
 @register
@@ -102,16 +103,16 @@ class Contours(Stage):
         p: ContoursParams = self.params
         image = getattr(ctx, p.on)
         found, _ = cv2.findContours(image, _RETRIEVAL[p.retrieval], cv2.CHAIN_APPROX_SIMPLE)
-        blobs = [blob_from_contour(c) for c in found]
-        low = self._min_area_px(ctx)
-        blobs = [
-            b for b in blobs
-            if (low is None or b.area_px > low)
-            and (p.max_area_px is None or b.area_px <= p.max_area_px)
+        # Areas first, the rest of the measures only for the regions kept: an edge map can
+        # hold hundreds of specks for a handful of regions above the minimum.
+        low, high = self._min_area_px(ctx), p.max_area_px
+        sized = [
+            (area, points) for area, points in ((cv2.contourArea(c), c) for c in found)
+            if (low is None or area > low) and (high is None or area <= high)
         ]
         if p.keep == "largest":
             # max() returns the first of equal areas, as the seed's callback does.
-            blobs = [max(blobs, key=lambda b: b.area_px)] if blobs else []
+            sized = [max(sized, key=lambda pair: pair[0])] if sized else []
         elif p.keep == "top_k":
-            blobs = sorted(blobs, key=lambda b: b.area_px, reverse=True)[: p.k]
-        ctx.contours = blobs
+            sized = sorted(sized, key=lambda pair: pair[0], reverse=True)[: p.k]
+        ctx.contours = [blob_from_contour(points, area) for area, points in sized]
