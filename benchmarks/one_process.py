@@ -99,14 +99,15 @@ def seed001_loop(path: Path) -> int:
         count += 1
 
 
-def pipeline_runner(pipeline: str) -> Callable[[Path], int]:
-    """A run of a shipped pipeline through `run_detect`, JSON lines to /dev/null."""
+def pipeline_runner(pipeline: str, stage_threads: int | None = None) -> Callable[[Path], int]:
+    """A run of a shipped pipeline through `run_detect`, JSON lines to /dev/null;
+    `stage_threads` 0 runs every stage on the loop's thread (as before the stage workers)."""
 
     def run(path: Path) -> int:
         runner = PipelineRunner(load_pipeline_file(resolve_pipeline(pipeline)))
         with open(os.devnull, "w") as devnull:
             stats = run_detect(runner, [VideoSource(path, FrameSelection())],
-                               [JsonlSink(devnull)])
+                               [JsonlSink(devnull)], stage_threads=stage_threads)
         return stats.frames
 
     run.__name__ = pipeline
@@ -152,36 +153,38 @@ def ratio_per_round(rates: dict[str, Rates], top: str, bottom: str) -> float:
                                                    strict=True))
 
 
+def report_ratios(rates: dict[str, Rates], goal: float) -> float:
+    """Print each aerovis run's ratio to the reference (the first run); return the first's."""
+    reference, *runs = list(rates)
+    for name in runs:
+        print(f"  {name.strip()} / {reference}: {ratio_of_medians(rates, name, reference):.2f}"
+              f" (median of per-round ratios {ratio_per_round(rates, name, reference):.2f})")
+    print(f"  goal >= {goal}")
+    return ratio_of_medians(rates, runs[0], reference)
+
+
 def item_a(path: Path, rounds: int) -> float:
     """(a) red-obstacle-paper over decode only; prints the runs, returns the ratio."""
-    rates = compare(path, rounds, {"decode only (FFmpeg threads)": decode_only,
-                                   "aerovis red-obstacle-paper": pipeline_runner(
-                                       "red-obstacle-paper")})
+    rates = compare(path, rounds, {
+        "decode only (FFmpeg threads)": decode_only,
+        "aerovis red-obstacle-paper": pipeline_runner("red-obstacle-paper"),
+        "  same, stages on one thread": pipeline_runner("red-obstacle-paper", 0)})
     print("(a) one process over decoding alone")
     for name, rate in rates.items():
         print(rate.line(name))
-    names = list(rates)
-    ratio = ratio_of_medians(rates, names[1], names[0])
-    per_round = ratio_per_round(rates, names[1], names[0])
-    print(f"  ratio {ratio:.2f} (per round, median {per_round:.2f})"
-          f"  goal >= {GOAL_A}")
-    return ratio
+    return report_ratios(rates, GOAL_A)
 
 
 def item_e(path: Path, rounds: int) -> float:
     """(e) entry-points-paper over the bare seed-001 loop; prints the runs, returns the ratio."""
-    rates = compare(path, rounds, {"bare OpenCV loop (seed 001)": seed001_loop,
-                                   "aerovis entry-points-paper": pipeline_runner(
-                                       "entry-points-paper")})
+    rates = compare(path, rounds, {
+        "bare OpenCV loop (seed 001)": seed001_loop,
+        "aerovis entry-points-paper": pipeline_runner("entry-points-paper"),
+        "  same, stages on one thread": pipeline_runner("entry-points-paper", 0)})
     print("(e) entry-points-paper over a bare loop of seed 001's algorithm")
     for name, rate in rates.items():
         print(rate.line(name))
-    names = list(rates)
-    ratio = ratio_of_medians(rates, names[1], names[0])
-    per_round = ratio_per_round(rates, names[1], names[0])
-    print(f"  ratio {ratio:.2f} (per round, median {per_round:.2f})"
-          f"  goal >= {GOAL_E}")
-    return ratio
+    return report_ratios(rates, GOAL_E)
 
 
 # Runs the CLI and reports the process's own peak resident memory (VmHWM belongs to the new

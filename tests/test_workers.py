@@ -4,6 +4,8 @@ source or stage that fails mid-way fails at the same frame as without workers.""
 from __future__ import annotations
 
 import random
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -151,3 +153,34 @@ def test_a_truncated_video_keeps_its_records_with_workers(tmp_path: Path) -> Non
     assert len(failures) == 2 and "truncated or corrupt" in failures[1]
     assert 0 < len(with_workers.records) < 150
     assert with_workers.records == alone.records
+
+
+# Runs the CLI and prints the process's own peak resident memory (VmHWM) on stderr.
+_PEAK = """
+import atexit, sys
+def report():
+    with open("/proc/self/status") as status:
+        sys.stderr.write(next(line for line in status if line.startswith("VmHWM:")))
+atexit.register(report)
+from aerovis.cli.app import main
+main(sys.argv[1:])
+"""
+
+
+def peak_mib(tmp_path: Path, *inputs: Path) -> float:
+    out = tmp_path / "out.jsonl"
+    done = subprocess.run([sys.executable, "-c", _PEAK, "detect", *map(str, inputs), "-q",
+                           "--pipeline", "red-obstacle-paper", "--out", str(out)],
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stderr
+    assert out.read_text().count("\n") == 150 * len(inputs)
+    return int(done.stderr.split("VmHWM:")[1].split()[0]) / 1024
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs Linux's /proc")
+def test_peak_memory_does_not_grow_with_the_number_of_frames(tmp_path: Path) -> None:
+    """Six times the frames (and six inputs' worth of new worker threads): the same peak
+    memory within a few frames' worth (one 1280x720 frame is 2.6 MiB)."""
+    once = peak_mib(tmp_path, CLIP)
+    six_times = peak_mib(tmp_path, *[CLIP] * 6)
+    assert six_times < once + 16, (once, six_times)
