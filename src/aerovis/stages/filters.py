@@ -35,6 +35,7 @@ class Blur(Stage):
     Params = BlurParams
     reads = ("image",)
     writes = ("image",)
+    concurrent = True
 
     def process(self, ctx: FrameContext) -> None:
         p: BlurParams = self.params
@@ -60,6 +61,7 @@ class Gray(Stage):
     Params = GrayParams
     reads = ("image",)
     writes = ("gray",)
+    concurrent = True
 
     def process(self, ctx: FrameContext) -> None:
         p: GrayParams = self.params
