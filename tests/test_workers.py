@@ -43,7 +43,8 @@ def records_of(pipeline: str, source: Any, threads: int) -> list[dict[str, Any]]
     runner = PipelineRunner(load_pipeline_file(resolve_pipeline(pipeline)))
     sink = Collect()
     stats = run_detect(runner, [source], [sink], stage_threads=threads)
-    assert stats.frames == len(sink.records)
+    assert stats.frames == sum("event" not in r for r in sink.records)
+    assert stats.events == sum("event" in r for r in sink.records)
     return sink.records
 
 
@@ -53,8 +54,9 @@ def test_workers_give_the_records_of_a_single_thread(pipeline: str) -> None:
     """Same process, same decoded frames: the records must be equal, in the same order."""
     selection = FrameSelection(max_frames=60)
     alone = records_of(pipeline, VideoSource(CLIP, selection), threads=0)
-    assert len(alone) == 60
-    assert any(r["detections"] for r in alone)
+    frames = [r for r in alone if "event" not in r]  # the default also writes event lines
+    assert len(frames) == 60
+    assert any(r["detections"] for r in frames)
     for threads in (1, 2, 3):
         assert records_of(pipeline, VideoSource(CLIP, selection), threads) == alone
 
