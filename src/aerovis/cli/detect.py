@@ -6,13 +6,24 @@ import signal
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager, nullcontext
+from dataclasses import replace
 from pathlib import Path
 from types import FrameType
 from typing import Any
 
 import typer
 
+from aerovis.batch.driver import BatchRequest
+from aerovis.batch.local import available_cores
+from aerovis.batch.settings import RunSettings
 from aerovis.calibration import Calibration, load_calibration
+from aerovis.cli.batch import (
+    batch_exit_code,
+    check_batch_options,
+    parse_jobs,
+    refuse_with_out_dir,
+    run_batch,
+)
 from aerovis.cli.console import (
     Messages,
     Terminated,
@@ -151,6 +162,34 @@ def detect(
         "line every AEROVIS_PROGRESS_INTERVAL_S seconds (10).",
     ),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Also print the pipeline used."),
+    out_dir: Path | None = typer.Option(
+        None, "--out-dir", rich_help_panel="Batch",
+        help="Write one JSON-lines file per input into this folder (created if missing), "
+        "with DIR/manifest.jsonl; files only, no --out or --annotate.",
+    ),
+    jobs: str | None = typer.Option(
+        None, "--jobs", "-j", rich_help_panel="Batch",
+        help="Worker processes for --out-dir (0 or auto: one per core) [default: 1].",
+    ),
+    resume: bool = typer.Option(
+        False, "--resume", rich_help_panel="Batch",
+        help="Skip inputs the manifest has done (same size, mtime, pipeline and options, "
+        "output complete); redo the rest.",
+    ),
+    chunk_frames: int | None = typer.Option(
+        None, "--chunk-frames", metavar="K", rich_help_panel="Batch",
+        help="Split each video into pieces of K frames run by different workers and joined "
+        "in order (pipelines without state across frames).",
+    ),
+    engine: str = typer.Option(
+        "local", "--engine", rich_help_panel="Batch",
+        help="local (worker processes) or ray (Ray tasks; pip install 'aerovis[ray]').",
+    ),
+    ray_address: str | None = typer.Option(
+        None, "--ray-address", rich_help_panel="Batch",
+        help="With --engine ray: auto or HOST:PORT of a running cluster [default: a private "
+        "Ray on this machine with --jobs CPUs].",
+    ),
 ) -> None:
     """Run a pipeline over each INPUT and write one JSON line per frame.
 
@@ -161,6 +200,9 @@ def detect(
     (the frame in hand is finished and the summary printed).
     """
     messages = Messages(quiet=quiet)
+    check_batch_options(out_dir, jobs, resume, chunk_frames, engine, ray_address)
+    if out_dir is not None:
+        refuse_with_out_dir(out, annotate)
     if mavlink_target is not None and not any(is_mavlink(o) for o in out):
         raise UsageError("--mavlink-target needs a MAVLink output",
                          "add --out mavlink:udpout:HOST:PORT (or mavlink:tcp:..., a serial port)")
@@ -177,6 +219,15 @@ def detect(
     selection = FrameSelection(start=start, stride=stride, max_frames=max_frames)
     if live is not None and live not in POLICIES:
         raise UsageError(f"unknown --live policy {live!r}", "use latest or every")
+    if out_dir is not None:
+        _check_distance_is_used(spec, distance_of, camera, messages)
+        settings = RunSettings.of(
+            pipeline, calibration=_absolute(calibration), hfov_deg=hfov_deg, distance_m=distance,
+            distance_log=_absolute(distance_log), distance_tolerance=distance_tolerance,
+            start=start, stride=stride, max_frames=max_frames, events_only=events_only,
+            profile=profile)
+        raise typer.Exit(_run_batch(out_dir, inputs, spec, settings, jobs, resume,
+                                    chunk_frames, engine, ray_address, messages))
     stream = StreamOptions(stream_format=stream_format, policy=live or "latest",  # type: ignore[arg-type]
                            timeout_s=timeout, reconnect=reconnect)
     sources = resolve_inputs(inputs, selection, messages.warn, stream, status=messages.info)
@@ -216,6 +267,28 @@ def detect(
         messages.warn(f"{frames} frame(s): {warning}")
     _summarise(stats, messages, stop)
     raise typer.Exit(_exit_code(stats, stop))
+
+
+def _absolute(path: Path | None) -> str | None:
+    return None if path is None else str(path.resolve())
+
+
+def _run_batch(out_dir: Path, inputs: list[str], spec: PipelineSpec, settings: RunSettings,
+               jobs: str | None, resume: bool, chunk_frames: int | None, engine: str,
+               ray_address: str | None, messages: Messages) -> int:
+    """--out-dir: the inputs in parallel, one output each (see aerovis.batch)."""
+    workers = parse_jobs(jobs) if jobs is not None else (available_cores()
+                                                          if engine == "ray" else 1)
+    settings = replace(settings, opencv_threads=max(1, available_cores() // workers))
+    request = BatchRequest(
+        out_dir=out_dir, inputs=inputs, settings=settings, jobs=workers, resume=resume,
+        chunk_frames=chunk_frames, engine=engine, ray_address=ray_address,
+        stateful_stages=tuple(stage.name for stage in spec.stages if stage.stateful),
+        pipeline_name=spec.name)
+    stop = _StopFlag()
+    with _stop_on_signals(stop):
+        result = run_batch(request, messages, plain_interval_s(), stop, settings.profile)
+    return batch_exit_code(result, stop.exit_code())
 
 
 def _progress(
