@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import socket
 import threading
 from typing import Any
@@ -26,8 +27,26 @@ from aerovis.batch.tasks import Task, TaskOutcome, run_task
 from aerovis.errors import StreamError, UsageError
 
 RAY_INSTALL = "pip install 'aerovis[ray]'"
-#: Seconds to reach a cluster's address before the run gives up (exit 4).
+#: Seconds to reach a cluster's address before the run gives up (exit 4); the environment
+#: variable below sets another bound.
 CONNECT_TIMEOUT_S = 15.0
+TIMEOUT_VARIABLE = "AEROVIS_RAY_CONNECT_TIMEOUT_S"
+
+
+def connect_timeout_s() -> float:
+    """The bound on reaching a cluster, from the environment if set there (a usage error if
+    it is no positive number)."""
+    text = os.environ.get(TIMEOUT_VARIABLE, "").strip()
+    if not text:
+        return CONNECT_TIMEOUT_S
+    try:
+        value = float(text)
+    except ValueError:
+        value = 0.0
+    if not 0 < value < 3600:
+        raise UsageError(f"{TIMEOUT_VARIABLE} must be seconds above 0 (got {text!r})",
+                         f"unset it for the default of {CONNECT_TIMEOUT_S:g} s")
+    return value
 
 
 def import_ray() -> Any:
@@ -55,7 +74,7 @@ def _host_port(address: str) -> tuple[str, int] | None:
     return parts.hostname, port
 
 
-def check_reachable(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+def check_reachable(address: str, timeout_s: float) -> None:
     """Refuse, within `timeout_s`, an address where nothing accepts a connection (exit 4)."""
     target = _host_port(address)
     if target is None:
@@ -93,10 +112,11 @@ class RayEngine:
         ray = self._ray
         options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
                                    "logging_level": logging.ERROR, "configure_logging": True}
+        timeout_s = connect_timeout_s()
         if address is None:
             options["num_cpus"] = cpus
         else:
-            check_reachable(address)
+            check_reachable(address, timeout_s)
         failure: list[BaseException] = []
 
         def connect() -> None:
@@ -107,11 +127,11 @@ class RayEngine:
 
         thread = threading.Thread(target=connect, name="aerovis-ray-init", daemon=True)
         thread.start()
-        thread.join(CONNECT_TIMEOUT_S if address is not None else None)
+        thread.join(timeout_s if address is not None else None)
         where = address or "this machine"
         if thread.is_alive():
             raise StreamError(f"cannot reach the Ray cluster at {where}: no answer in "
-                              f"{CONNECT_TIMEOUT_S:g} s",
+                              f"{timeout_s:g} s",
                               "check the address and that the cluster is up (`ray status`)")
         if failure:
             message = " ".join(str(failure[0]).split())[:200]
