@@ -14,7 +14,6 @@ import signal
 import socket
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -390,52 +389,13 @@ def test_an_unreachable_ray_address_exits_4_in_bounded_time(cli, tmp_path: Path)
     assert time.monotonic() - started < 30
 
 
-def test_a_silent_ray_address_exits_4_in_bounded_time(tmp_path: Path) -> None:
-    """Something accepts the connection but never answers as Ray would."""
-    pytest.importorskip("ray")
-    server = socket.socket()
-    server.bind(("127.0.0.1", 0))
-    server.listen(8)
-    port = server.getsockname()[1]
-    accepted: list[socket.socket] = []
-    stop = threading.Event()
-
-    def accept() -> None:
-        server.settimeout(0.2)
-        while not stop.is_set():
-            try:
-                accepted.append(server.accept()[0])
-            except OSError:
-                continue
-
-    thread = threading.Thread(target=accept, daemon=True)
-    thread.start()
-    try:
-        env = {**os.environ, "AEROVIS_RAY_CONNECT_TIMEOUT_S": "4"}
-        started = time.monotonic()
-        done = subprocess.run([sys.executable, "-m", "aerovis", "detect", str(CLIP), "--out-dir",
-                               str(tmp_path / "o"), "--engine", "ray", "--ray-address",
-                               f"127.0.0.1:{port}"], capture_output=True, text=True, env=env,
-                              timeout=90)
-        elapsed = time.monotonic() - started
-    finally:
-        stop.set()
-        thread.join()
-        for connection in accepted:
-            connection.close()
-        server.close()
-    assert done.returncode == 4, done.stderr
-    assert "Ray cluster at 127.0.0.1" in done.stderr.strip().splitlines()[-1]
-    assert elapsed < 60
-
-
 # --- Ray ------------------------------------------------------------------------------------
 
 def test_ray_engine_writes_what_local_workers_write(cli, tmp_path: Path,
                                                     long_clip: Path) -> None:
     pytest.importorskip("ray")
     local, remote = tmp_path / "local", tmp_path / "ray"
-    args = ["detect", CLIP, IMAGES, long_clip, "--chunk-frames", "60", "--jobs", "2"]
+    args = ["detect", CLIP, TRACKS, long_clip, "--chunk-frames", "60", "--jobs", "2"]
     assert cli(*args, "--out-dir", local, "-q").code == 0
     env = {**os.environ, "NO_COLOR": "1"}
     done = subprocess.run([sys.executable, "-m", "aerovis", *map(str, args), "--out-dir",

@@ -17,6 +17,7 @@ import contextlib
 import logging
 import os
 import socket
+import sys
 import threading
 from typing import Any
 from urllib.parse import urlsplit
@@ -24,7 +25,7 @@ from urllib.parse import urlsplit
 from aerovis.batch.engine import Event, Report
 from aerovis.batch.settings import RunSettings
 from aerovis.batch.tasks import Task, TaskOutcome, run_task
-from aerovis.errors import StreamError, UsageError
+from aerovis.errors import ExitCode, StreamError, UsageError
 
 RAY_INSTALL = "pip install 'aerovis[ray]'"
 #: Seconds to reach a cluster's address before the run gives up (exit 4); the environment
@@ -89,6 +90,14 @@ def check_reachable(address: str, timeout_s: float) -> None:
                           "or drop --ray-address to run on this machine") from None
 
 
+def _give_up(address: str, timeout_s: float) -> None:
+    """The watchdog's end of a connection that hangs: one line, exit 4, nothing written."""
+    print(f"aerovis: error: cannot reach the Ray cluster at {address}: no answer in "
+          f"{timeout_s:g} s; check the address and that the cluster is up (`ray status`)",
+          file=sys.stderr, flush=True)
+    os._exit(int(ExitCode.STREAM))
+
+
 def _remote_task(settings: RunSettings, task: Task) -> TaskOutcome:
     """What a Ray worker runs: one task, its lines returned to the driver."""
     import cv2
@@ -114,29 +123,28 @@ class RayEngine:
                                    "logging_level": logging.ERROR, "configure_logging": True}
         timeout_s = connect_timeout_s()
         if address is None:
-            options["num_cpus"] = cpus
+            # A private instance listens on loopback only: nothing outside this machine.
+            options.update(num_cpus=cpus, _node_ip_address="127.0.0.1")
         else:
             check_reachable(address, timeout_s)
-        failure: list[BaseException] = []
-
-        def connect() -> None:
-            try:
-                ray.init(address=address, **options)
-            except BaseException as exc:  # handed to the caller below
-                failure.append(exc)
-
-        thread = threading.Thread(target=connect, name="aerovis-ray-init", daemon=True)
-        thread.start()
-        thread.join(timeout_s if address is not None else None)
         where = address or "this machine"
-        if thread.is_alive():
-            raise StreamError(f"cannot reach the Ray cluster at {where}: no answer in "
-                              f"{timeout_s:g} s",
-                              "check the address and that the cluster is up (`ray status`)")
-        if failure:
-            message = " ".join(str(failure[0]).split())[:200]
+        # Ray must be initialised on the main thread (its calls from other threads end the
+        # process), so a cluster that accepts the connection but never answers is bounded by
+        # a watchdog: it prints the one line and ends the run with exit 4.
+        watchdog = None
+        if address is not None:
+            watchdog = threading.Timer(timeout_s, _give_up, args=(address, timeout_s))
+            watchdog.daemon = True
+            watchdog.start()
+        try:
+            ray.init(address=address, **options)
+        except Exception as exc:
+            message = " ".join(str(exc).split())[:300]
             raise StreamError(f"cannot start or join Ray at {where}: {message}",
-                              "check the address (`ray status` on the head node)")
+                              "check the address (`ray status` on the head node)") from None
+        finally:
+            if watchdog is not None:
+                watchdog.cancel()
 
     def submit(self, task: Task) -> None:
         if self._stopping:
