@@ -163,12 +163,12 @@ def detect(
     ),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Also print the pipeline used."),
     out_dir: Path | None = typer.Option(
-        None, "--out-dir", rich_help_panel="Batch",
+        None, "--out-dir", metavar="DIR", rich_help_panel="Batch",
         help="Write one JSON-lines file per input into this folder (created if missing), "
         "with DIR/manifest.jsonl; files only, no --out or --annotate.",
     ),
     jobs: str | None = typer.Option(
-        None, "--jobs", "-j", rich_help_panel="Batch",
+        None, "--jobs", "-j", metavar="N|auto", rich_help_panel="Batch",
         help="Worker processes for --out-dir (0 or auto: one per core) [default: 1].",
     ),
     resume: bool = typer.Option(
@@ -182,11 +182,11 @@ def detect(
         "in order (pipelines without state across frames).",
     ),
     engine: str = typer.Option(
-        "local", "--engine", rich_help_panel="Batch",
+        "local", "--engine", metavar="local|ray", rich_help_panel="Batch",
         help="local (worker processes) or ray (Ray tasks; pip install 'aerovis[ray]').",
     ),
     ray_address: str | None = typer.Option(
-        None, "--ray-address", rich_help_panel="Batch",
+        None, "--ray-address", metavar="auto|HOST:PORT", rich_help_panel="Batch",
         help="With --engine ray: auto or HOST:PORT of a running cluster [default: a private "
         "Ray on this machine with --jobs CPUs].",
     ),
