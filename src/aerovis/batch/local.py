@@ -18,6 +18,7 @@ import contextlib
 import multiprocessing
 import os
 import signal
+import threading
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -103,7 +104,17 @@ class LocalEngine:
         mine, theirs = self._context.Pipe(duplex=True)
         process = self._context.Process(target=_worker_main, args=(theirs, self._settings),
                                         name="aerovis-worker", daemon=True)
-        process.start()
+        # Started with Ctrl-C ignored, so that one pressed while the worker still imports does
+        # not end it with a traceback; the worker installs its own handler once ready (the
+        # driver also sends SIGTERM to stop it).
+        if threading.current_thread() is not threading.main_thread():
+            process.start()
+        else:
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                process.start()
+            finally:
+                signal.signal(signal.SIGINT, previous)
         theirs.close()
         worker = _Worker(process, mine)
         self._workers.append(worker)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import signal
 import socket
 import sys
 import threading
@@ -136,8 +137,17 @@ class RayEngine:
             watchdog = threading.Timer(timeout_s, _give_up, args=(address, timeout_s))
             watchdog.daemon = True
             watchdog.start()
+        # ray.init replaces the SIGTERM handler with one that exits at once; the run's own
+        # (stop after the frame in hand, mark inputs interrupted) is put back afterwards.
+        handlers = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
         try:
             ray.init(address=address, **options)
+        except SystemExit as exc:  # Ray's own handler got a SIGTERM while Ray started
+            if exc.code == signal.SIGTERM:
+                from aerovis.cli.console import Terminated
+
+                raise Terminated from None
+            raise
         except Exception as exc:
             message = " ".join(str(exc).split())[:300]
             raise StreamError(f"cannot start or join Ray at {where}: {message}",
@@ -145,6 +155,9 @@ class RayEngine:
         finally:
             if watchdog is not None:
                 watchdog.cancel()
+            for signum, handler in handlers.items():
+                if handler is not None:
+                    signal.signal(signum, handler)
 
     def submit(self, task: Task) -> None:
         if self._stopping:
