@@ -413,3 +413,71 @@ def test_ray_engine_writes_what_local_workers_write(cli, tmp_path: Path,
     strip = [{k: e[k] for k in keep} for e in read_jsonl(local / "manifest.jsonl")]
     assert sorted(strip, key=json.dumps) == sorted(
         ({k: e[k] for k in keep} for e in read_jsonl(remote / "manifest.jsonl")), key=json.dumps)
+
+
+# --- progress ---------------------------------------------------------------------------------
+
+def test_progress_is_one_bar_on_a_terminal(tmp_path: Path) -> None:
+    import pty
+    import re
+    import threading
+
+    master, slave = pty.openpty()
+    env = {k: v for k, v in os.environ.items() if k != "NO_COLOR"}
+    process = subprocess.Popen(
+        [sys.executable, "-m", "aerovis", "detect", str(CLIP), str(TRACKS), "--out-dir",
+         str(tmp_path / "out"), "--jobs", "2"],
+        stdout=subprocess.PIPE, stderr=slave, text=True,
+        env={**env, "COLUMNS": "100", "TERM": "xterm-256color"})
+    os.close(slave)
+    chunks: list[bytes] = []
+
+    def drain() -> None:
+        while True:
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:
+                return
+            if not chunk:
+                return
+            chunks.append(chunk)
+
+    reader = threading.Thread(target=drain, daemon=True)
+    reader.start()
+    stdout, _ = process.communicate(timeout=180)
+    reader.join(timeout=10)
+    os.close(master)
+    text = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", b"".join(chunks).decode(errors="replace"))
+    assert process.returncode == 0, text
+    assert stdout == ""
+    assert re.search(r"inputs .*[012]/2 .*\d+ frames .*frames/s", text), text
+    assert "aerovis: progress:" not in text  # the plain lines are for logs only
+    assert "2 input(s): 2 done" in text
+
+
+def test_progress_in_a_log_is_plain_lines_and_quiet_is_silent(cli, tmp_path: Path,
+                                                             monkeypatch) -> None:
+    monkeypatch.setenv("AEROVIS_PROGRESS_INTERVAL_S", "0.01")
+    result = cli("detect", CLIP, "--out-dir", tmp_path / "a", "--jobs", "0")
+    assert result.code == 0
+    progress = [line for line in result.stderr.splitlines()
+                if line.startswith("aerovis: progress: ")]
+    assert progress and all(" inputs, " in line and "frames/s" in line for line in progress)
+    quiet = cli("detect", CLIP, "--out-dir", tmp_path / "b", "-q")
+    assert quiet.code == 0 and quiet.stderr == "" and quiet.stdout == ""
+    assert read_jsonl(tmp_path / "a" / "red-obstacle.jsonl") == read_jsonl(
+        tmp_path / "b" / "red-obstacle.jsonl")
+
+
+def test_a_glob_gives_one_input_per_video_and_one_for_its_images(cli, tmp_path: Path) -> None:
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    for image in sorted(IMAGES.iterdir())[:2]:
+        shutil.copy(image, shots / image.name)
+    shutil.copy(CLIP, shots / "clip.mp4")
+    result = cli("detect", f"{shots}/*", "--out-dir", tmp_path / "out", "--max-frames", "3",
+                 "-q")
+    assert result.code == 0, result.stderr
+    assert sorted(p.name for p in (tmp_path / "out").glob("*.jsonl")) == [
+        "clip.jsonl", "manifest.jsonl", "shots.jsonl"]
+    assert len(read_jsonl(tmp_path / "out" / "shots.jsonl")) == 2
