@@ -106,6 +106,13 @@ def bare_loop(path: str) -> int:
     return count
 
 
+def cpu_seconds() -> float:
+    """CPU time of this process and of its ended children (workers, once joined)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
 def bare_processes(paths: list[Path], processes: int) -> float:
     """Seconds for the bare loop over every file, in one or more spawned processes."""
     started = time.perf_counter()
@@ -147,7 +154,8 @@ class _KeptEngine:
 def batch_run(paths: list[Path], jobs: int, chunk_frames: int | None = None,
               make_engine: Callable[[BatchRequest], Engine] | None = None
               ) -> tuple[float, list[float]]:
-    """Seconds of one batch run into a fresh folder, and each input's worker peak RSS."""
+    """Seconds of one batch run into a fresh folder, and each input's worker peak RSS; the
+    CPU seconds it took (this process and its workers) go to `CPU_SPENT`."""
     settings = RunSettings.of("red-obstacle", opencv_threads=max(1, (os.cpu_count() or 1)
                                                                    // jobs))
     with tempfile.TemporaryDirectory() as folder:
@@ -155,10 +163,11 @@ def batch_run(paths: list[Path], jobs: int, chunk_frames: int | None = None,
                                settings=settings, jobs=jobs, chunk_frames=chunk_frames)
         engine_of = make_engine or (lambda r: LocalEngine(r.settings, r.jobs))
         driver = BatchDriver(request, lambda m: None, lambda m: None, _Quiet(), engine_of)
-        started = time.perf_counter()
+        started, cpu_before = time.perf_counter(), cpu_seconds()
         failed = driver.prepare()
         result = driver.run(failed, lambda: False)
         seconds = time.perf_counter() - started
+        CPU_SPENT.append(cpu_seconds() - cpu_before)
     bad = [e for e in result.entries if e.status != "done"]
     if bad or failed:
         raise SystemExit(f"batch run failed: {bad or failed}")
@@ -175,6 +184,10 @@ def one_process(path: Path) -> float:
         seconds = time.perf_counter() - started
         sink.close()
     return seconds
+
+
+#: CPU seconds of each batch_run, in order (local engine only: Ray's workers are not ours).
+CPU_SPENT: list[float] = []
 
 
 def _median(values: list[float]) -> float:
@@ -203,12 +216,14 @@ def bench_a(frames: int, rounds: int) -> None:
 
 def bench_b(clips: list[Path], rounds: int) -> list[float]:
     """(b) many short clips: --jobs 2 against --jobs 1, and the bare loop's 2 vs 1."""
-    one, two, bare1, bare2, peaks = [], [], [], [], []
+    one, two, bare1, bare2, peaks, cpu1, cpu2 = [], [], [], [], [], [], []
     for _ in range(rounds):
         seconds, _ = batch_run(clips, 1)
         one.append(seconds)
+        cpu1.append(CPU_SPENT[-1])
         seconds, peak = batch_run(clips, 2)
         two.append(seconds)
+        cpu2.append(CPU_SPENT[-1])
         peaks += peak
         bare1.append(bare_processes(clips, 1))
         bare2.append(bare_processes(clips, 2))
@@ -219,16 +234,21 @@ def bench_b(clips: list[Path], rounds: int) -> list[float]:
           f"(goal >= 1.7x); bare loop 1 process {_median(bare1):.2f} s, 2 processes "
           f"{_median(bare2):.2f} s: {_median(bare1) / _median(bare2):.2f}x; aerovis --jobs 2 / "
           f"bare 2 processes: {_median(bare2) / _median(two):.2f}")
+    print(f"    CPU a frame: --jobs 1 {_median(cpu1) / frames * 1000:.2f} ms, --jobs 2 "
+          f"{_median(cpu2) / frames * 1000:.2f} ms (start-up of workers included)")
     return peaks
 
 
 def bench_c(path: Path, chunk_frames: int, rounds: int) -> list[float]:
     """(c) one long video: --chunk-frames with --jobs 2 against the plain one-process run."""
-    single, chunked, bare1, peaks = [], [], [], []
+    single, chunked, bare1, peaks, cpu_single, cpu_chunked = [], [], [], [], [], []
     for _ in range(rounds):
+        cpu_before = cpu_seconds()
         single.append(one_process(path))
+        cpu_single.append(cpu_seconds() - cpu_before)
         seconds, peak = batch_run([path], 2, chunk_frames=chunk_frames)
         chunked.append(seconds)
+        cpu_chunked.append(CPU_SPENT[-1])
         peaks += peak
         bare1.append(bare_processes([path], 1))
     frames = VideoSource(path, FrameSelection()).frame_count
@@ -237,6 +257,8 @@ def bench_c(path: Path, chunk_frames: int, rounds: int) -> list[float]:
           f"{_median(chunked):.2f} s ({frames / _median(chunked):.1f} frames/s): speed-up "
           f"{_median(single) / _median(chunked):.2f}x (goal >= 1.6x); bare loop 1 process "
           f"{_median(bare1):.2f} s")
+    print(f"    CPU a frame: one process {_median(cpu_single) / frames * 1000:.2f} ms, "
+          f"in pieces {_median(cpu_chunked) / frames * 1000:.2f} ms")
     return peaks
 
 

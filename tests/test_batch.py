@@ -313,6 +313,7 @@ BAD = [
     ("--out-dir is a file", ["{clip}", "--out-dir", "afile"], 3, "is a file, not a folder"),
     ("--out-dir not writable", ["{clip}", "--out-dir", "/proc/self/aerovis-out"], 3,
      "cannot create --out-dir"),
+    ("--out-dir read-only", ["{clip}", "--out-dir", "/proc/self"], 3, "is not writable"),
     ("--jobs -1", ["{clip}", "--out-dir", "o", "--jobs", "-1"], 2,
      "--jobs must be a number of workers, 0 or more"),
     ("--jobs word", ["{clip}", "--out-dir", "o", "--jobs", "many"], 2, "--jobs must be"),
