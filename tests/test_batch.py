@@ -245,12 +245,20 @@ def _wait_for(predicate, timeout_s: float = 60.0) -> None:  # type: ignore[no-un
 
 
 def _workers_of(pid: int) -> list[int]:
-    children: list[int] = []
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        text = (task / "children").read_text().split()
-        children += [int(c) for c in text]
-    return [c for c in children
-            if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()]
+    """The spawned worker processes of the driver `pid` (children running spawn_main)."""
+    workers: list[int] = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmdline = (entry / "cmdline").read_bytes()
+        except OSError:
+            continue
+        parent = int(stat.rsplit(")", 1)[1].split()[1])
+        if parent == pid and b"spawn_main" in cmdline:
+            workers.append(int(entry.name))
+    return workers
 
 
 def _slow_inputs(tmp_path: Path, count: int) -> list[Path]:
