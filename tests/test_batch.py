@@ -396,6 +396,7 @@ def test_an_unreachable_ray_address_exits_4_in_bounded_time(cli, tmp_path: Path)
     assert result.code == 4, result.stderr
     assert "cannot reach the Ray cluster at 127.0.0.1" in _one_error_line(result.stderr)
     assert time.monotonic() - started < 30
+    assert not (tmp_path / "o" / "manifest.jsonl").exists()  # nothing was recorded
 
 
 # --- Ray ------------------------------------------------------------------------------------

@@ -157,7 +157,21 @@ class BatchDriver:
 
     # running ------------------------------------------------------------------------------
     def run(self, failed: list[FailedInput], stop_requested: Callable[[], bool]) -> BatchResult:
-        """Run the planned inputs; failed arguments get their entries at once."""
+        """Run the planned inputs; failed arguments get their entries at once. The engine
+        starts first, so that one that cannot (Ray unreachable) leaves the manifest as it
+        was."""
+        engine = self.make_engine(self.request) if self._inputs else None
+        try:
+            self._run(engine, failed, stop_requested)
+        finally:
+            if engine is not None:
+                engine.close()
+            self._close_unfinished()
+            self.manifest.rewrite(self._final_entries())
+        return self.result
+
+    def _run(self, engine: Engine | None, failed: list[FailedInput],
+             stop_requested: Callable[[], bool]) -> None:
         self.manifest.rewrite(self._kept)
         if self.result.redone_settings:
             self.info(f"{self.result.redone_settings} input(s) done before are redone: the "
@@ -170,23 +184,15 @@ class BatchDriver:
         self.progress.begin(len(self._inputs) + len(failed), self.result.skipped)
         for _ in failed:
             self.progress.input_finished("failed")
-        engine: Engine | None = None
-        try:
-            self._plan_tasks()
-            pending = [state for state in self._inputs if state.tasks]
-            if pending:
-                engine = self.make_engine(self.request)
-                for state in pending:
-                    self._clear_old_outputs(state)
-                    for task in state.tasks:
-                        engine.submit(task)
-                self._drive(engine, stop_requested)
-        finally:
-            if engine is not None:
-                engine.close()
-            self._close_unfinished()
-            self.manifest.rewrite(self._final_entries())
-        return self.result
+        self._plan_tasks()
+        pending = [state for state in self._inputs if state.tasks]
+        if engine is None or not pending:
+            return
+        for state in pending:
+            self._clear_old_outputs(state)
+            for task in state.tasks:
+                engine.submit(task)
+        self._drive(engine, stop_requested)
 
     def _plan_tasks(self) -> None:
         request = self.request
