@@ -40,6 +40,9 @@ class RunSettings:
     profile: bool = False
     #: OpenCV's threads in each worker (its own parallel loops), so N workers fit N cores.
     opencv_threads: int = 1
+    #: Stage worker threads in each worker (`run_detect`'s `stage_threads`): none, since the
+    #: batch's parallelism is its worker processes, one a core.
+    stage_threads: int = 0
 
     @classmethod
     def of(cls, pipeline: str, **options: object) -> RunSettings:
@@ -61,7 +64,7 @@ class RunSettings:
         calibration's and the distance log's contents, the frame selection, the options."""
         digest = hashlib.sha256()
         values = asdict(self)
-        for key in ("profile", "opencv_threads", "pipeline_text"):
+        for key in ("profile", "opencv_threads", "stage_threads", "pipeline_text"):
             values.pop(key)
         text = self.pipeline_text
         if text is None:

@@ -141,7 +141,8 @@ def run_task(
         stats = run_detect(runner, [source], [EventsOnly(sink) if settings.events_only
                                                else sink],
                            progress=progress, warn=outcome.warnings.append,
-                           stop_requested=stop_requested, fail=failures.append)
+                           stop_requested=stop_requested, fail=failures.append,
+                           stage_threads=settings.stage_threads)
         progress.finish()
         outcome.frames, outcome.detections = stats.frames, stats.detections
         outcome.frames_with_detections, outcome.events = stats.frames_with_detections, stats.events
