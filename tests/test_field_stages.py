@@ -15,6 +15,7 @@ from aerovis.stages.circle import EnclosingCircle, EnclosingCircleParams
 from aerovis.stages.contours import blob_from_contour
 from aerovis.stages.hysteresis import HsvHysteresis, HsvHysteresisParams, grow_regions
 from aerovis.stages.light import NormalizeLight, NormalizeLightParams
+from aerovis.stages.shape import SolidRegions, SolidRegionsParams, circle_fill
 
 SETUP = StageSetup(base_dir=Path("."))
 RED_BGR = (40, 40, 200)
@@ -186,3 +187,74 @@ def test_a_bad_robust_stage_parameter_is_one_line_and_exit_2(cli, tmp_path: Path
     assert result.code == 2
     assert "bad.yaml:3: stages[0].normalize_light.max_gain" in result.stderr
     assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+
+
+def _blob_of(draw: object, size: tuple[int, int] = (120, 160)) -> Blob:
+    """The one region a drawing call leaves on an empty mask."""
+    mask = np.zeros(size, np.uint8)
+    draw(mask)  # type: ignore[operator]
+    (contour,), _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    return blob_from_contour(contour)
+
+
+def test_solid_regions_drop_seams_and_fragments_and_keep_plates() -> None:
+    square = _blob_of(lambda m: cv2.rectangle(m, (20, 20), (39, 39), 255, -1))
+    disc = _blob_of(lambda m: cv2.circle(m, (80, 60), 5, 255, -1))
+    plate = _blob_of(lambda m: cv2.rectangle(m, (20, 20), (47, 39), 255, -1))  # 1.4:1
+    seam = _blob_of(lambda m: cv2.line(m, (10, 100), (60, 104), 255, 2))
+    corner = _blob_of(lambda m: cv2.fillPoly(m, [np.int32([[100, 10], [150, 10], [100, 22]])],
+                                             255))  # a thin sliver of a patch
+    assert circle_fill(square) > 0.6 and circle_fill(plate) > 0.5 and circle_fill(disc) > 0.7
+    assert circle_fill(seam) < 0.1 and circle_fill(corner) < 0.35
+    stage = SolidRegions(SolidRegionsParams(keep="all"), SETUP)
+    ctx = _ctx(np.zeros((120, 160, 3), np.uint8))
+    ctx.contours = [seam, square, corner, disc, plate]
+    stage.process(ctx)
+    assert ctx.contours == [square, disc, plate]
+
+
+def test_solid_regions_pick_the_largest_after_dropping_fragments() -> None:
+    small = _blob_of(lambda m: cv2.circle(m, (20, 20), 4, 255, -1))
+    sliver = _blob_of(lambda m: cv2.line(m, (10, 80), (150, 90), 255, 3))  # larger, thin
+    ctx = _ctx(np.zeros((120, 160, 3), np.uint8))
+    ctx.contours = [sliver, small]
+    assert sliver.area_px > small.area_px
+    SolidRegions(SolidRegionsParams(), SETUP).process(ctx)
+    assert ctx.contours == [small]
+    ctx.contours = [sliver]
+    SolidRegions(SolidRegionsParams(), SETUP).process(ctx)
+    assert ctx.contours == []
+    with pytest.raises(ValidationError):
+        SolidRegionsParams(min_circle_fill=1.5)
+    with pytest.raises(ValidationError):
+        SolidRegionsParams(keep="top_k")
+
+
+def _bright_room() -> np.ndarray:
+    """A wall blown out to white above a brown wood floor, with a red card and a brick."""
+    rng = np.random.default_rng(8)
+    img = np.full((180, 320, 3), 255, np.uint8)
+    img[100:] = (60, 95, 140)  # brown floor (hue 12, not red)
+    img[100:] += rng.integers(0, 4, img[100:].shape, dtype=np.uint8)
+    img[30:70, 40:100] = (45, 45, 215)  # red card on the wall
+    img[120:160, 200:260] = (70, 90, 150)  # brick-brown, the scene's darkest colour
+    return img
+
+
+def test_a_blown_out_wall_votes_for_neutral_light() -> None:
+    img = _bright_room()
+    fixed = _normalized(img)
+    hue, _ = _hue_sat(fixed[50, 70])
+    assert abs(hue) <= 3  # the card stays red
+    tinted = _normalized(img, clipped_as_white=False)
+    # Without the votes the brown floor is taken for gray and the card turns magenta.
+    assert _hue_sat(tinted[50, 70])[0] < hue - 3
+
+
+def test_a_dark_surface_is_not_taken_for_haze() -> None:
+    img = _bright_room()
+    brick = _hue_sat(img[140, 230])
+    fixed = _hue_sat(_normalized(img)[140, 230])
+    assert fixed[1] < brick[1] + 40 and fixed[0] >= 5  # not saturated into a red
+    dehazed = _hue_sat(_normalized(img, haze_from_share=0.0, haze_full_share=0.01)[140, 230])
+    assert dehazed[1] > fixed[1] + 20  # removing its level as if haze saturates it

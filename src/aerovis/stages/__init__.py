@@ -18,6 +18,7 @@ from aerovis.stages import (
     morphology,
     panes,
     polygon,
+    shape,
     steering,
     track,
     ttc,
@@ -28,5 +29,5 @@ from aerovis.stages.base import REGISTRY, FrameContext, Stage
 __all__ = [
     "REGISTRY", "FrameContext", "Stage", "circle", "classify", "color", "contours", "detect",
     "edges", "emit", "events", "filters", "frames", "hysteresis", "intensity", "light",
-    "metric", "morphology", "panes", "polygon", "steering", "track", "ttc", "undistort",
+    "metric", "morphology", "panes", "polygon", "shape", "steering", "track", "ttc", "undistort",
 ]

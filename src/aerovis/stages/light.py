@@ -32,6 +32,9 @@ from aerovis.stages.base import FrameContext, Params, Stage, register
 MIN_USABLE_SHARE = 0.05
 #: Linear light below which a pixel is too dark (and noisy) to tell the light's colour.
 DARK_LINEAR = 0.003
+#: ... and below this share of the frame's white: rounding to 8 bits tints a dark pixel (a
+#: code value of 20 moves 5 % per step), so it would pass for the least saturated gray.
+DARK_SHARE = 0.04
 #: A pixel with a channel at or above this code value is clipped.
 CLIPPED_LEVEL = 250
 
@@ -49,6 +52,16 @@ class NormalizeLightParams(Params):
     max_black_share: float = Field(
         0.8, ge=0, lt=1, description="black point at most this share of the white"
     )
+    haze_from_share: float = Field(
+        0.08, ge=0, lt=1,
+        description="a black point below this share of the white is a dark surface, not haze, "
+        "and is kept (removing it would saturate the scene's darkest colour into a red)",
+    )
+    haze_full_share: float = Field(
+        0.2, gt=0, le=1,
+        description="a black point above this share of the white is haze, removed in full; "
+        "in between, in part",
+    )
     white_percentile: float = Field(
         99.0, gt=50, le=100, description="percentile of the brightest channel taken as white, %"
     )
@@ -61,26 +74,41 @@ class NormalizeLightParams(Params):
         0.1, gt=0, le=1, description="the least saturated share of the pixels taken as gray"
     )
     sample_step_px: int = Field(
-        12, ge=1, le=64, description="estimate from every n-th pixel of every n-th row, px"
+        12, ge=1, le=64,
+        description="estimate from every n-th pixel of every n-th row, px",
+    )
+    clipped_as_white: bool = Field(
+        True,
+        description="count pixels clipped in every channel as white for the balance (an "
+        "over-exposed wall leaves only coloured surfaces unclipped, which would tint it)",
     )
 
 
 def _illuminant(sample: np.ndarray, usable: np.ndarray, balance: str,
-                gray_share: float) -> np.ndarray:
+                gray_share: float, white_votes: int = 0) -> np.ndarray:
     """Mean colour of the light (B, G, R), from black-corrected linear sample pixels.
 
     `usable` marks the pixels with no clipped channel and some light: a clipped or black
-    pixel says nothing about the light's colour."""
+    pixel says nothing about the light's colour. `white_votes` pixels clipped in every
+    channel count as that many neutral grays."""
     pixels = sample[usable] if usable.mean() >= MIN_USABLE_SHARE else sample
     if balance != "gray_pixels":
-        return pixels.mean(axis=0) + 1e-6
-    # The least saturated pixels of the frame stand for its grays: under a cast they carry
-    # the cast's colour; in a scene of lawn and sky they are the sky and the concrete, not
-    # the lawn a gray-world average would be pulled towards.
-    top = _channel_max(pixels)
-    saturation = (top - _channel_min(pixels)) / np.maximum(top, 1e-6)
-    neutral = saturation <= _quantile(saturation, 100.0 * gray_share)
-    return pixels[neutral].mean(axis=0) + 1e-6
+        light = pixels.mean(axis=0)
+        count = len(pixels)
+    else:
+        # The least saturated pixels of the frame stand for its grays: under a cast they
+        # carry the cast's colour; in a scene of lawn and sky they are the sky and the
+        # concrete, not the lawn a gray-world average would be pulled towards.
+        top = _channel_max(pixels)
+        saturation = (top - _channel_min(pixels)) / np.maximum(top, 1e-6)
+        neutral = saturation <= _quantile(saturation, 100.0 * gray_share)
+        light = pixels[neutral].mean(axis=0)
+        count = int(neutral.sum())
+    if white_votes:
+        # A wall blown out to white was at least as bright in every channel: it votes for a
+        # neutral light, so the few coloured surfaces left unclipped do not set the balance.
+        light = (light * count + light.mean() * white_votes) / (count + white_votes)
+    return light + 1e-6
 
 
 def _channel_max(pixels: np.ndarray) -> np.ndarray:
@@ -100,6 +128,14 @@ def _quantile(values: np.ndarray, percent: float, axis: int | None = None) -> np
     k = min(n - 1, max(0, round(percent / 100.0 * (n - 1))))
     flat = values if axis == 0 else values.ravel()
     return np.partition(flat, k, axis=0)[k]
+
+
+def _haze_weight(share: float, start: float, full: float) -> float:
+    """How much of the black point to remove, from its share of the white: none below
+    `start`, all above `full`, linear in between."""
+    if full <= start:
+        return float(share >= full)
+    return min(1.0, max(0.0, (share - start) / (full - start)))
 
 
 def _to_linear(levels: np.ndarray) -> np.ndarray:
@@ -134,13 +170,18 @@ def light_table(image: np.ndarray, p: NormalizeLightParams) -> np.ndarray:
         # tint the result); the airlight's colour is left to the white balance.
         white_raw = float(_quantile(sample, p.white_percentile, axis=0).min())
         darkest = float(_quantile(_channel_min(sample), p.black_percentile))
-        black = min(darkest, p.max_black_share * white_raw)
+        black = min(darkest, p.max_black_share * white_raw) * _haze_weight(
+            darkest / max(white_raw, 1e-6), p.haze_from_share, p.haze_full_share)
     lifted = np.maximum(sample - black, 0.0)
     if p.balance == "none":
         gains = np.ones(3, np.float32)
     else:
-        usable = (_channel_max(codes) < CLIPPED_LEVEL) & (_channel_max(lifted) > DARK_LINEAR)
-        light = _illuminant(lifted, usable, p.balance, p.gray_share)
+        top = _channel_max(lifted)
+        dark = max(DARK_LINEAR, DARK_SHARE * float(_quantile(top, p.white_percentile)))
+        usable = (_channel_max(codes) < CLIPPED_LEVEL) & (top > dark)
+        votes = int(np.count_nonzero(_channel_min(codes) >= CLIPPED_LEVEL)) if (
+            p.clipped_as_white) else 0
+        light = _illuminant(lifted, usable, p.balance, p.gray_share, votes)
         gains = np.clip(light.mean() / light, 1.0 / p.max_channel_gain, p.max_channel_gain)
     brightest = _channel_max(lifted * gains)
     white = max(float(_quantile(brightest, p.white_percentile)), 1e-4)
