@@ -1,11 +1,11 @@
 """Accuracy of the red-obstacle pipelines under field conditions, the entry-point pipelines on
 the facades, and the speed of both red pipelines, in one run.
 
-    python benchmarks/field_accuracy.py [--frames 54] [--rounds 3] [--quick]
+    python benchmarks/field_accuracy.py [--frames 54] [--rounds 3] [--seeds all]
 
 Red obstacle: samples/render_field.py renders every condition (colour casts, haze, dark,
-bright, exposure drift, motion blur, far, far at crf 30-36) from two groups of seeds: the
-seeds the default's parameters were tuned on, and held-out seeds never looked at while
+bright, exposure drift, motion blur, far, far at crf 30-36) from three groups of seeds: the
+seeds the default's parameters were tuned on, and two held-out groups never looked at while
 tuning, reported separately. Clips are cached in benchmarks/out/field/. Both pipelines run
 on the same decoded frames. Per condition and seed group it prints:
 
@@ -55,9 +55,13 @@ from aerovis.sources.video import VideoSource
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "benchmarks" / "out"
-#: Seeds the default's thresholds were chosen on, and seeds kept out of that choice.
+#: Seeds the default's thresholds were chosen on, and seeds kept out of that choice: the
+#: held-out set scored the first robust default; the fresh set was rendered and scored only
+#: once the second one (solid_regions, clipped walls, dark surfaces) was fixed.
 TUNING_SEEDS = (11, 12, 13)
 HELD_OUT_SEEDS = (101, 102, 103)
+FRESH_SEEDS = (201, 202, 203)
+SEED_GROUPS = {"tuning": TUNING_SEEDS, "held-out": HELD_OUT_SEEDS, "fresh": FRESH_SEEDS}
 RED_PIPELINES = ("red-obstacle-paper", "red-obstacle")
 ENTRY_PIPELINES = ("entry-points-paper", "entry-points")
 HIT_MARGIN_PX = 2.0
@@ -147,7 +151,7 @@ def red_accuracy(frames: int, conditions: Sequence[Any],
     results = []
     for condition in conditions:
         for group in groups:
-            seeds = TUNING_SEEDS if group == "tuning" else HELD_OUT_SEEDS
+            seeds = SEED_GROUPS[group]
             runners = {p: PipelineRunner(load_pipeline_file(resolve_pipeline(p)))
                        for p in RED_PIPELINES}
             scores = {p: Score() for p in RED_PIPELINES}
@@ -245,16 +249,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--speed-frames", type=int, default=600)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--conditions", nargs="*", help="only these conditions")
-    parser.add_argument("--seeds", choices=["tuning", "held-out", "both"], default="both")
+    parser.add_argument("--seeds", choices=[*SEED_GROUPS, "all"], default="all",
+                        help="which seed group to score (all: tuning, held-out and fresh)")
     parser.add_argument("--skip", nargs="*", default=[], choices=["red", "entry", "speed"])
     args = parser.parse_args(argv)
     render_field = load_script("render_field", REPO / "samples")
     conditions = [c for c in render_field.CONDITIONS
                   if not args.conditions or c.name in args.conditions]
     print(f"{os.cpu_count()} cores, OpenCV {cv2.__version__}; tuning seeds {TUNING_SEEDS}, "
-          f"held-out seeds {HELD_OUT_SEEDS}, {args.frames} frames a clip")
+          f"held-out seeds {HELD_OUT_SEEDS}, fresh seeds {FRESH_SEEDS}, {args.frames} frames "
+          f"a clip")
     if "red" not in args.skip:
-        groups = ("tuning", "held-out") if args.seeds == "both" else (args.seeds,)
+        groups = tuple(SEED_GROUPS) if args.seeds == "all" else (args.seeds,)
         results = red_accuracy(args.frames, conditions, groups)
         print("\nrecall / false obstacles (share of frames without one) / centre error median px")
         print(markdown_table(results, groups))

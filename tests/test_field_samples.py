@@ -75,3 +75,19 @@ def test_the_default_holds_where_the_paper_pipeline_fails(cli) -> None:
         hits, present, _ = by_condition[name]["red-obstacle"]
         paper_hits = by_condition[name]["red-obstacle-paper"][0]
         assert hits >= math.ceil(0.9 * present) and paper_hits <= present // 3, by_condition
+
+
+def test_the_default_finds_the_obstacle_in_every_condition_without_false_ones(cli) -> None:
+    """Issue 8's goals on the shipped clips (seed 7, never used to choose parameters): recall
+    of at least 0.9 in every condition and, over all of them, at most one frame without the
+    obstacle that gets one (on this machine there are none; one is left for another CPU's
+    rounding of a borderline pixel)."""
+    truth = read_jsonl(TRUTH)
+    false_total = 0
+    for name in dict.fromkeys(r["condition"] for r in truth):
+        rows = [r for r in truth if r["condition"] == name]
+        hits, present, false = _score(_records(cli, FIELD / rows[0]["file"], "red-obstacle"),
+                                      rows)
+        assert hits >= math.ceil(0.9 * present), (name, hits, present)
+        false_total += false
+    assert false_total <= 1

@@ -9,11 +9,17 @@ illuminant (white balance) and the exposure, and applies all three as one lookup
 
 All three act on linear light (the sRGB curve undone), where haze adds and light multiplies:
 - black point: a low percentile of each pixel's darkest channel (haze lifts all channels),
-  capped at `max_black_share` of the white;
+  capped at `max_black_share` of the white. Only haze is removed: a black point under
+  `haze_from_share` of the white is the scene's darkest surface (a brick, a wood floor in a
+  bright room), and removing it would saturate that surface into something as red as the
+  obstacle; above `haze_full_share` it is removed in full, in between in part;
 - illuminant: the mean of the frame's least saturated `gray_share` of unclipped pixels
   (`gray_pixels`: under a cast they carry the cast, in a scene of lawn and sky they are the
   sky and the concrete, so the lawn does not tint the estimate as it tints gray world), or
-  the mean of all of them (`gray_world`), or none;
+  the mean of all of them (`gray_world`), or none. Pixels too dark to tell a colour (under
+  4 % of the white, where 8-bit rounding tints them) are left out; pixels clipped in every
+  channel (a wall blown out to white) count as neutral grays (`clipped_as_white`), so the
+  floor left unclipped does not set the balance;
 - exposure: a gain that brings a high percentile of the brightest channel to `white_level`,
   at most `max_gain`.
 """
