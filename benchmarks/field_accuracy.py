@@ -55,13 +55,16 @@ from aerovis.sources.video import VideoSource
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "benchmarks" / "out"
-#: Seeds the default's thresholds were chosen on, and seeds kept out of that choice: the
-#: held-out set scored the first robust default; the fresh set was rendered and scored only
-#: once the second one (solid_regions, clipped walls, dark surfaces) was fixed.
+#: Seeds the default's thresholds were chosen on, and seeds kept out of that choice. The
+#: held-out seeds scored the first robust default and the fresh ones the second; both were
+#: then looked at (the strong saturation bound went from 170 to 160 after the held-out blue
+#: cast), so the final seeds, rendered after the last change, are the untouched check.
 TUNING_SEEDS = (11, 12, 13)
 HELD_OUT_SEEDS = (101, 102, 103)
 FRESH_SEEDS = (201, 202, 203)
-SEED_GROUPS = {"tuning": TUNING_SEEDS, "held-out": HELD_OUT_SEEDS, "fresh": FRESH_SEEDS}
+FINAL_SEEDS = (301, 302, 303)
+SEED_GROUPS = {"tuning": TUNING_SEEDS, "held-out": HELD_OUT_SEEDS, "fresh": FRESH_SEEDS,
+               "final": FINAL_SEEDS}
 RED_PIPELINES = ("red-obstacle-paper", "red-obstacle")
 ENTRY_PIPELINES = ("entry-points-paper", "entry-points")
 HIT_MARGIN_PX = 2.0
@@ -250,15 +253,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--conditions", nargs="*", help="only these conditions")
     parser.add_argument("--seeds", choices=[*SEED_GROUPS, "all"], default="all",
-                        help="which seed group to score (all: tuning, held-out and fresh)")
+                        help="which seed group to score (all: every group)")
     parser.add_argument("--skip", nargs="*", default=[], choices=["red", "entry", "speed"])
     args = parser.parse_args(argv)
     render_field = load_script("render_field", REPO / "samples")
     conditions = [c for c in render_field.CONDITIONS
                   if not args.conditions or c.name in args.conditions]
     print(f"{os.cpu_count()} cores, OpenCV {cv2.__version__}; tuning seeds {TUNING_SEEDS}, "
-          f"held-out seeds {HELD_OUT_SEEDS}, fresh seeds {FRESH_SEEDS}, {args.frames} frames "
-          f"a clip")
+          f"held-out seeds {HELD_OUT_SEEDS}, fresh seeds {FRESH_SEEDS}, final seeds "
+          f"{FINAL_SEEDS}, {args.frames} frames a clip")
     if "red" not in args.skip:
         groups = tuple(SEED_GROUPS) if args.seeds == "all" else (args.seeds,)
         results = red_accuracy(args.frames, conditions, groups)

@@ -2,7 +2,7 @@
 #   normalize_light   undoes the frame's colour cast, haze and exposure (one lookup table);
 #                     a wall blown out to white votes for neutral light, and a black point
 #                     that is only a dark surface (under 8 % of the white) is not removed;
-#   hsv_hysteresis    starts regions at clearly red pixels (saturation 170 and up, value 90
+#   hsv_hysteresis    starts regions at clearly red pixels (saturation 160 and up, value 90
 #                     and up, hue within -10..+3 of red) and grows them into reddish
 #                     neighbours (at most 4 px), so a shaded or blurred edge stays, and drops
 #                     regions less than 40 % clearly red (brick, wood, skin, pink);
@@ -21,7 +21,7 @@ description: Default red-obstacle detector, robust to colour casts, haze, exposu
 stages:
   - normalize_light: {}
   - hsv_hysteresis:
-      strong: [[[170, 170, 90], [3, 255, 255]]]
+      strong: [[[170, 160, 90], [3, 255, 255]]]
       weak: [[[165, 100, 40], [7, 255, 255]]]
       min_strong_px: 4
       min_strong_share: 0.4
