@@ -258,3 +258,20 @@ def test_a_dark_surface_is_not_taken_for_haze() -> None:
     assert fixed[1] < brick[1] + 40 and fixed[0] >= 5  # not saturated into a red
     dehazed = _hue_sat(_normalized(img, haze_from_share=0.0, haze_full_share=0.01)[140, 230])
     assert dehazed[1] > fixed[1] + 20  # removing its level as if haze saturates it
+
+
+def test_a_bad_solid_regions_parameter_is_one_line_and_exit_2(cli, tmp_path: Path) -> None:
+    pipeline = tmp_path / "bad.yaml"
+    pipeline.write_text(
+        "version: 1\nstages:\n  - normalize_light: {haze_full_share: 0.0}\n"
+        "  - hsv_mask: {ranges: [[[0, 100, 20], [5, 255, 255]]]}\n"
+        "  - contours: {}\n  - solid_regions: {min_circle_fill: 2}\n  - emit: {}\n")
+    result = cli("validate", pipeline)
+    assert result.code == 2
+    assert "bad.yaml:3: stages[0].normalize_light.haze_full_share" in result.stderr
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+    pipeline.write_text(pipeline.read_text().replace("{haze_full_share: 0.0}", "{}"))
+    result = cli("validate", pipeline)
+    assert result.code == 2
+    assert "bad.yaml:6: stages[3].solid_regions.min_circle_fill" in result.stderr
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
