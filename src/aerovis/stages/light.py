@@ -80,8 +80,7 @@ class NormalizeLightParams(Params):
         0.1, gt=0, le=1, description="the least saturated share of the pixels taken as gray"
     )
     sample_step_px: int = Field(
-        12, ge=1, le=64,
-        description="estimate from every n-th pixel of every n-th row, px",
+        12, ge=1, le=64, description="estimate from every n-th pixel of every n-th row, px"
     )
     clipped_as_white: bool = Field(
         True,
