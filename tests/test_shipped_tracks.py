@@ -114,9 +114,9 @@ def test_red_obstacle_track_detects_as_the_default_keeping_every_region() -> Non
     default, multi = _stages("red-obstacle"), _stages("red-obstacle-track")
     assert len(default) == len(multi)
     for mine, theirs in zip(default, multi, strict=True):
-        if "contours" in mine:
-            assert theirs["contours"] == {**mine["contours"], "keep": "all"}
-            assert mine["contours"].get("keep") == "largest"
+        if "solid_regions" in mine:  # where the default picks its one region
+            assert theirs["solid_regions"] == {**mine["solid_regions"], "keep": "all"}
+            assert mine["solid_regions"].get("keep") == "largest"
         else:
             assert mine == theirs
 
