@@ -47,6 +47,7 @@ class SolidRegions(Stage):
     Params = SolidRegionsParams
     reads = ("contours",)
     writes = ("contours",)
+    concurrent = True
 
     def process(self, ctx: FrameContext) -> None:
         p: SolidRegionsParams = self.params
