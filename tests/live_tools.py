@@ -4,7 +4,6 @@ listens, and comparing its records with a file run of the same clip."""
 from __future__ import annotations
 
 import functools
-import json
 import os
 import shutil
 import subprocess
@@ -18,7 +17,7 @@ from typing import Any
 import av
 import pytest
 
-from conftest import CLIP
+from conftest import CLIP, frame_lines
 
 
 def need(tool: str) -> str:
@@ -61,7 +60,7 @@ class Aerovis:
         stdout = self.process.stdout.read()
         self.process.wait(timeout=120)
         self._drain.join(timeout=10)
-        return (self.process.returncode, [json.loads(line) for line in stdout.splitlines()],
+        return (self.process.returncode, frame_lines(stdout),
                 "".join(self.stderr_lines))
 
 
@@ -91,7 +90,7 @@ def file_run(path: str) -> list[dict[str, Any]]:
     """The records of a file run with the default pipeline (once per path and session)."""
     result = subprocess.run([sys.executable, "-m", "aerovis", "detect", path, "-q"],
                             capture_output=True, text=True, check=True, timeout=300)
-    return [json.loads(line) for line in result.stdout.splitlines()]
+    return frame_lines(result.stdout)
 
 
 def read_frames(path: Path) -> list:

@@ -5,7 +5,6 @@ RTMP publisher (the ffmpeg program)."""
 from __future__ import annotations
 
 import functools
-import json
 import os
 import shutil
 import socket
@@ -18,7 +17,7 @@ from pathlib import Path
 
 import av
 
-from conftest import CLIP
+from conftest import CLIP, frame_lines
 
 SYSTEM_PYTHON = "/usr/bin/python3"
 RTSP_SERVER = Path(__file__).with_name("rtsp_server.py")
@@ -75,7 +74,7 @@ def file_records(clip: Path) -> list[dict]:
     """What `aerovis detect` writes for the clip read as a file: the reference."""
     result = subprocess.run([sys.executable, "-m", "aerovis", "detect", str(clip), "-q"],
                             capture_output=True, text=True, check=True, timeout=120)
-    return [json.loads(line) for line in result.stdout.splitlines()]
+    return frame_lines(result.stdout)
 
 
 def _same(ours: list[dict], theirs: list[dict]) -> bool:
@@ -133,7 +132,7 @@ class Listener:
         stdout = self.process.stdout.read()
         self.process.wait(timeout=timeout_s)
         self._drain.join(timeout=10)
-        return (self.process.returncode, [json.loads(line) for line in stdout.splitlines()],
+        return (self.process.returncode, frame_lines(stdout),
                 "".join(self.stderr_lines))
 
     def kill(self) -> None:

@@ -29,6 +29,8 @@ from conftest import CLIP, IMAGES, REPO, SAMPLES, load_sample_script, read_jsonl
 
 SLOW = REPO / "tests" / "slow.yaml"
 TRACKS = SAMPLES / "tracks-crossing.mp4"
+#: A pipeline without state across frames (the default tracks, and chunking refuses it).
+STATELESS = "red-obstacle-paper"
 
 
 def _sequential(cli, tmp_path: Path, *args: str | Path) -> list[dict[str, Any]]:
@@ -79,8 +81,9 @@ def test_out_dir_writes_one_file_per_input_equal_to_sequential_runs(cli, tmp_pat
         entry = manifest[str(source)]
         assert entry["status"] == "done" and entry["error"] is None
         assert entry["output"] == name
-        assert entry["frames"] == len(records)
-        assert entry["detections"] == sum(len(r["detections"]) for r in records)
+        frames = [r for r in records if "event" not in r]  # the default writes events too
+        assert entry["frames"] == len(frames)
+        assert entry["detections"] == sum(len(r["detections"]) for r in frames)
         assert entry["output_bytes"] == (out / name).stat().st_size
         assert entry["path"] == os.path.abspath(source)
         if source.is_file():
@@ -209,14 +212,15 @@ def test_chunked_video_equals_the_sequential_run(cli, tmp_path: Path, long_clip:
                                                  options: list[str]) -> None:
     out = tmp_path / "out"
     chunk = "45" if not options else "9"
+    pipeline = ["-p", STATELESS]  # the default tracks: no chunking
     result = cli("detect", long_clip, "--out-dir", out, "--jobs", "2", "--chunk-frames", chunk,
-                 *options)
+                 *pipeline, *options)
     assert result.code == 0, result.stderr
     assert "redoing it in one piece" not in result.stderr  # the seeks were exact
     entry = _manifest(out)[str(long_clip)]
     assert entry["chunks"] == (4 if not options else 5)
     chunked = read_jsonl(out / "long.jsonl")
-    assert chunked == _sequential(cli, tmp_path, long_clip, *options)
+    assert chunked == _sequential(cli, tmp_path, long_clip, *pipeline, *options)
     assert [r["frame"] for r in chunked][:3] == ([0, 1, 2] if not options else [7, 10, 13])
     assert not list(out.glob(".*"))  # no pieces or partial files left
 
@@ -405,7 +409,8 @@ def test_ray_engine_writes_what_local_workers_write(cli, tmp_path: Path,
                                                     long_clip: Path) -> None:
     pytest.importorskip("ray")
     local, remote = tmp_path / "local", tmp_path / "ray"
-    args = ["detect", CLIP, TRACKS, long_clip, "--chunk-frames", "60", "--jobs", "2"]
+    args = ["detect", CLIP, TRACKS, long_clip, "-p", STATELESS, "--chunk-frames", "60",
+            "--jobs", "2"]
     assert cli(*args, "--out-dir", local, "-q").code == 0
     env = {**os.environ, "NO_COLOR": "1"}
     done = subprocess.run([sys.executable, "-m", "aerovis", *map(str, args), "--out-dir",
