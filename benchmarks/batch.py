@@ -1,7 +1,8 @@
 """Batch runs at scale: many files on N workers, one long video in pieces, Ray against local.
 
 Every measurement runs the batch driver in this process (the code `aerovis detect --out-dir`
-runs, minus argument parsing), with the `red-obstacle` pipeline on clips rendered once by
+runs, minus argument parsing), with the `red-obstacle` pipeline's detection stages (its
+tracks and events left out, see `detection_pipeline`) on clips rendered once by
 `samples/render_batch.py` (1280x720 H.264, cached in benchmarks/out/batch/). Rounds alternate
 the runs being compared, so both see the same load; the median is reported. Beside each
 aerovis ratio is the same ratio for a bare OpenCV loop (decode + seed 000's algorithm) run in
@@ -35,6 +36,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import yaml
 
 from aerovis.allocator import keep_freed_buffers
 from aerovis.batch.driver import BatchDriver, BatchRequest
@@ -51,6 +53,23 @@ from aerovis.sources.video import VideoSource
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "benchmarks" / "out" / "batch"
+
+
+def detection_pipeline() -> str:
+    """The default's detection stages (up to its `emit`) without its tracks and events, as a
+    file: `--chunk-frames` refuses a pipeline with state across frames, and (b), (c) and (d)
+    should run the same work."""
+    data = yaml.safe_load(resolve_pipeline("red-obstacle").read_text(encoding="utf-8"))
+    stages = data["stages"]
+    last = next(i for i, stage in enumerate(stages) if isinstance(stage, dict) and "emit" in stage)
+    data.update(name="red-obstacle-detection", stages=stages[: last + 1])
+    OUT.mkdir(parents=True, exist_ok=True)
+    path = OUT / "red-obstacle-detection.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return str(path)
+
+
+PIPELINE = detection_pipeline()
 
 
 def _renderer():  # type: ignore[no-untyped-def]
@@ -156,7 +175,7 @@ def batch_run(paths: list[Path], jobs: int, chunk_frames: int | None = None,
               ) -> tuple[float, list[float]]:
     """Seconds of one batch run into a fresh folder, and each input's worker peak RSS; the
     CPU seconds it took (this process and its workers) go to `CPU_SPENT`."""
-    settings = RunSettings.of("red-obstacle", opencv_threads=max(1, (os.cpu_count() or 1)
+    settings = RunSettings.of(PIPELINE, opencv_threads=max(1, (os.cpu_count() or 1)
                                                                    // jobs))
     with tempfile.TemporaryDirectory() as folder:
         request = BatchRequest(out_dir=Path(folder), inputs=[str(p) for p in paths],
@@ -176,7 +195,7 @@ def batch_run(paths: list[Path], jobs: int, chunk_frames: int | None = None,
 
 def one_process(path: Path) -> float:
     """Seconds of the plain sequential path (`aerovis detect FILE --out X`) in this process."""
-    runner = PipelineRunner(load_pipeline_file(resolve_pipeline("red-obstacle")))
+    runner = PipelineRunner(load_pipeline_file(Path(PIPELINE)))
     with tempfile.TemporaryDirectory() as folder:
         sink = JsonlSink.to_file(Path(folder) / "out.jsonl")
         started = time.perf_counter()
@@ -266,7 +285,7 @@ def bench_d(clips: list[Path], rounds: int) -> list[float]:
     """(d) Ray with 2 CPUs against --jobs 2 on the same clips."""
     from aerovis.batch.ray_engine import RayEngine
 
-    settings = RunSettings.of("red-obstacle")
+    settings = RunSettings.of(PIPELINE)
     started = time.perf_counter()
     ray_engine = RayEngine(settings, None, 2)
     start_up = time.perf_counter() - started

@@ -383,7 +383,8 @@ def _refuse_chunking(items: list[InputItem], request: BatchRequest) -> None:
         raise UsageError(
             f"--chunk-frames: pipeline {request.pipeline_name} keeps state from frame to frame "
             f"({stages}), so a video cannot be split without changing its records",
-            "drop --chunk-frames (inputs still run in parallel with --jobs)",
+            "drop --chunk-frames (inputs still run in parallel with --jobs), or chunk with a "
+            "pipeline without those stages (e.g. -p red-obstacle-paper)",
         )
 
 
