@@ -210,27 +210,6 @@ def measure(stream_format: str, seconds: float) -> None:
           f"{statistics.median(ours) - statistics.median(bare):+.1f} ms")
 
 
-def bare_container_receiver(container, seconds: float) -> list[tuple[int, float]]:
-    """Decode only, as the bare UDP receiver does, from an opened PyAV container."""
-    import av
-
-    stream = container.streams.video[0]
-    stream.thread_type, stream.thread_count = "SLICE", 1
-    stream.codec_context.flags |= int(av.codec.context.Flags.low_delay)
-    seen: list[tuple[int, float]] = []
-    deadline = time.time() + seconds
-    try:
-        for packet in container.demux(stream):
-            for picture in packet.decode():
-                seen.append((SENDER.read_mark(picture.to_ndarray(format="bgr24")), time.time()))
-            if time.time() > deadline:
-                break
-    except (av.error.ExitError, av.error.EOFError):
-        pass
-    container.close()
-    return seen
-
-
 def bare_rtp_receiver(port: int, seconds: float, folder: Path) -> list[tuple[int, float]]:
     """FFmpeg's RTP demuxer from an SDP naming payload type 96 H.264 on `port`."""
     import av
@@ -239,8 +218,8 @@ def bare_rtp_receiver(port: int, seconds: float, folder: Path) -> list[tuple[int
     sdp.write_text("v=0\no=- 0 0 IN IP4 127.0.0.1\ns=-\nc=IN IP4 127.0.0.1\nt=0 0\n"
                    f"m=video {port} RTP/AVP 96\na=rtpmap:96 H264/90000\n")
     options = {**DEMUXER_OPTIONS, "protocol_whitelist": "file,udp,rtp"}
-    return bare_container_receiver(av.open(str(sdp), format="sdp", options=options,
-                                           timeout=(10, 2)), seconds)
+    return decode_marks(av.open(str(sdp), format="sdp", options=options, timeout=(10, 2)),
+                        seconds)
 
 
 def bare_tcp_receiver(port: int, seconds: float) -> list[tuple[int, float]]:
@@ -252,7 +231,7 @@ def bare_tcp_receiver(port: int, seconds: float) -> list[tuple[int, float]]:
         try:
             container = av.open(f"tcp://127.0.0.1:{port}", format="h264",
                                 options=dict(DEMUXER_OPTIONS), timeout=(10, 2))
-            return bare_container_receiver(container, seconds)
+            return decode_marks(container, seconds)
         except av.error.ConnectionRefusedError:
             if time.time() > deadline:
                 raise
@@ -425,8 +404,8 @@ def decode_marks(container, seconds: float) -> list[tuple[int, float]]:
                 seen.append((SENDER.read_mark(picture.to_ndarray(format="bgr24")), time.time()))
             if time.time() > deadline:
                 break
-    except (av.error.ExitError, OSError):
-        pass  # quiet, or the sender closed the connection
+    except (av.error.ExitError, av.error.EOFError, OSError):
+        pass  # quiet, the end of the stream, or the sender closed the connection
     container.close()
     return seen
 
