@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from terminal import run_on_terminal
 
 from aerovis.batch.chunks import plan_pieces
 from aerovis.batch.inputs import InputItem
@@ -433,37 +434,14 @@ def test_ray_engine_writes_what_local_workers_write(cli, tmp_path: Path,
 # --- progress ---------------------------------------------------------------------------------
 
 def test_progress_is_one_bar_on_a_terminal(tmp_path: Path) -> None:
-    import pty
     import re
-    import threading
 
-    master, slave = pty.openpty()
     env = {k: v for k, v in os.environ.items() if k != "NO_COLOR"}
-    process = subprocess.Popen(
-        [sys.executable, "-m", "aerovis", "detect", str(CLIP), str(TRACKS), "--out-dir",
-         str(tmp_path / "out"), "--jobs", "2"],
-        stdout=subprocess.PIPE, stderr=slave, text=True,
-        env={**env, "COLUMNS": "100", "TERM": "xterm-256color"})
-    os.close(slave)
-    chunks: list[bytes] = []
-
-    def drain() -> None:
-        while True:
-            try:
-                chunk = os.read(master, 65536)
-            except OSError:
-                return
-            if not chunk:
-                return
-            chunks.append(chunk)
-
-    reader = threading.Thread(target=drain, daemon=True)
-    reader.start()
-    stdout, _ = process.communicate(timeout=180)
-    reader.join(timeout=10)
-    os.close(master)
-    text = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", b"".join(chunks).decode(errors="replace"))
-    assert process.returncode == 0, text
+    code, stdout, raw = run_on_terminal(
+        ["detect", str(CLIP), str(TRACKS), "--out-dir", str(tmp_path / "out"), "--jobs", "2"],
+        {**env, "COLUMNS": "100", "TERM": "xterm-256color"}, timeout_s=180)
+    text = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", raw)
+    assert code == 0, text
     assert stdout == ""
     assert re.search(r"inputs .*[012]/2 .*\d+ frames .*frames/s", text), text
     assert "aerovis: progress:" not in text  # the plain lines are for logs only

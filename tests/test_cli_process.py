@@ -4,18 +4,17 @@ from __future__ import annotations
 
 import json
 import os
-import pty
 import re
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from terminal import run_on_terminal
 
 from conftest import CLIP, frame_lines, run_process
 
@@ -85,32 +84,9 @@ def test_a_stop_signal_leaves_only_complete_lines_and_the_summary(
 def _run_on_a_terminal(*inputs: str, columns: int) -> tuple[int, str, str]:
     """Run detect with stderr on a pseudo-terminal of `columns` columns, in colour (the bar's
     empty part is drawn only in colour); (exit code, stdout, everything the terminal got)."""
-    master, slave = pty.openpty()
     env = {k: v for k, v in os.environ.items() if k != "NO_COLOR"}
-    process = subprocess.Popen(
-        [sys.executable, "-m", "aerovis", "detect", *inputs],
-        stdout=subprocess.PIPE, stderr=slave, text=True,
-        env={**env, "COLUMNS": str(columns), "TERM": "xterm-256color"},
-    )
-    os.close(slave)
-    chunks: list[bytes] = []
-
-    def drain() -> None:  # keep reading so the child never blocks on a full terminal
-        while True:
-            try:
-                chunk = os.read(master, 65536)
-            except OSError:
-                return
-            if not chunk:
-                return
-            chunks.append(chunk)
-
-    reader = threading.Thread(target=drain, daemon=True)
-    reader.start()
-    stdout, _ = process.communicate(timeout=120)
-    reader.join(timeout=10)
-    os.close(master)
-    return process.returncode, stdout, b"".join(chunks).decode(errors="replace")
+    return run_on_terminal(["detect", *inputs],
+                           {**env, "COLUMNS": str(columns), "TERM": "xterm-256color"})
 
 
 _ESCAPE = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]")

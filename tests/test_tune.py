@@ -4,16 +4,13 @@ from __future__ import annotations
 
 import json
 import os
-import pty
-import subprocess
-import sys
-import threading
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 import yaml
+from terminal import run_on_terminal
 
 from aerovis.evaluation.matching import iou
 from aerovis.tuning.mask_ranges import propose_mask
@@ -212,35 +209,12 @@ def test_truth_search_bad_input(cli, tmp_path: Path) -> None:
 
 
 def test_search_shows_a_progress_bar_on_a_terminal() -> None:
-    master, slave = pty.openpty()
-    process = subprocess.Popen(
-        [sys.executable, "-m", "aerovis", "tune", str(CLIP), "--truth",
-         str(TRUTH / "red-obstacle.jsonl"), "-p", str(PAPER), "--param",
-         "enclosing_circle.min_radius_px", "--evals", "3", "--stride", "30"],
-        stdout=subprocess.PIPE, stderr=slave, text=True,
-        env={**os.environ, "NO_COLOR": "1", "COLUMNS": "120"},
-    )
-    os.close(slave)
-    chunks: list[bytes] = []
-
-    def drain() -> None:
-        while True:
-            try:
-                chunk = os.read(master, 65536)
-            except OSError:
-                return
-            if not chunk:
-                return
-            chunks.append(chunk)
-
-    reader = threading.Thread(target=drain, daemon=True)
-    reader.start()
-    stdout, _ = process.communicate(timeout=120)
-    reader.join(timeout=10)
-    os.close(master)
-    assert process.returncode == 0
+    code, stdout, screen = run_on_terminal(
+        ["tune", str(CLIP), "--truth", str(TRUTH / "red-obstacle.jsonl"), "-p", str(PAPER),
+         "--param", "enclosing_circle.min_radius_px", "--evals", "3", "--stride", "30"],
+        {**os.environ, "NO_COLOR": "1", "COLUMNS": "120"})
+    assert code == 0
     assert stdout.startswith("start F1"), "the bar never touches stdout"
-    screen = b"".join(chunks).decode(errors="replace")
     assert "tuning" in screen and "best F1" in screen and "/3" in screen
 
 
