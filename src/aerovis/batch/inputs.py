@@ -9,7 +9,6 @@ run; live streams are refused (a batch needs inputs that end).
 
 from __future__ import annotations
 
-import glob
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -17,8 +16,8 @@ from pathlib import Path
 from typing import Literal
 
 from aerovis.errors import InputError, UsageError
+from aerovis.sources.globbing import glob_media
 from aerovis.sources.images import is_image_path, natural_key
-from aerovis.sources.video import is_video_path
 
 InputKind = Literal["video", "images"]
 _GLOB_CHARS = frozenset("*?[")
@@ -119,19 +118,7 @@ def _folder(text: str, folder: Path, warn: Callable[[str], None]) -> InputItem:
 
 
 def _glob(pattern: str, warn: Callable[[str], None]) -> list[InputItem]:
-    matches = sorted((Path(m) for m in glob.glob(pattern, recursive=True) if Path(m).is_file()),
-                     key=natural_key)
-    if not matches:
-        raise InputError(f"no files match {pattern!r}", "check the pattern (quote it)")
-    images = [p for p in matches if is_image_path(p)]
-    videos = [p for p in matches if is_video_path(p)]
-    skipped = [p.name for p in matches if not is_image_path(p) and not is_video_path(p)]
-    if skipped:
-        shown = ", ".join(skipped[:5]) + (" ..." if len(skipped) > 5 else "")
-        warn(f"{pattern}: skipped {len(skipped)} file(s) that are neither images nor videos: "
-             f"{shown}")
-    if not images and not videos:
-        raise InputError(f"no images or videos match {pattern!r}", "check the pattern")
+    images, videos = glob_media(pattern, warn)
     items = ([InputItem(pattern, "images", tuple(images), _fixed_folder(pattern), from_glob=True)]
              if images else [])
     items.extend(InputItem(str(p), "video", (p,), p) for p in videos)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import glob
 import os
 import stat
 from collections.abc import Callable
@@ -11,11 +10,12 @@ from pathlib import Path
 
 from aerovis.errors import InputError, UsageError
 from aerovis.sources.base import FrameSelection, Source
+from aerovis.sources.globbing import glob_media
 from aerovis.sources.images import ImageSequenceSource, is_image_path, natural_key
 from aerovis.sources.rtmp import RtmpSource
 from aerovis.sources.rtsp import RtspSource, RtspTransport
 from aerovis.sources.udp import Policy, StreamFormat, UdpSource
-from aerovis.sources.video import VideoSource, is_video_path
+from aerovis.sources.video import VideoSource
 
 _GLOB_CHARS = frozenset("*?[")
 
@@ -146,21 +146,7 @@ def _folder_source(
 def _glob_sources(
     pattern: str, selection: FrameSelection, warn: Callable[[str], None]
 ) -> list[Source]:
-    matches = sorted(
-        (Path(m) for m in glob.glob(pattern, recursive=True) if Path(m).is_file()),
-        key=natural_key,
-    )
-    if not matches:
-        raise InputError(f"no files match {pattern!r}", "check the pattern (quote it)")
-    images = [p for p in matches if is_image_path(p)]
-    videos = [p for p in matches if is_video_path(p)]
-    skipped = [p.name for p in matches if not is_image_path(p) and not is_video_path(p)]
-    if skipped:
-        shown = ", ".join(skipped[:5]) + (" ..." if len(skipped) > 5 else "")
-        warn(f"{pattern}: skipped {len(skipped)} file(s) that are neither images nor videos: "
-             f"{shown}")
-    if not images and not videos:
-        raise InputError(f"no images or videos match {pattern!r}", "check the pattern")
+    images, videos = glob_media(pattern, warn)
     sources: list[Source] = [ImageSequenceSource(pattern, images, selection)] if images else []
     sources.extend(VideoSource(p, selection) for p in videos)
     return sources
