@@ -92,30 +92,36 @@ class ContactFit:
     spread: float = 0.0
 
 
-def _lines(t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
+def _lines(t: np.ndarray, u: np.ndarray) -> tuple[list[float], list[float], float] | None:
     """Least-squares lines u = a + b t, one per column of u: (a, b, sum of squared time
-    deviations), or None when the times do not spread."""
+    deviations), or None when the times do not spread. The per-column arithmetic is on
+    Python floats: for three columns that is cheaper than numpy's per-call overhead, and
+    the same IEEE operations give the same values."""
     count = len(t)
     sum_t = float(t.sum())
     sxx = float(t @ t) - sum_t * sum_t / count
     if sxx <= 0:
         return None
-    sum_u = u.sum(axis=0)
-    slope = (t @ u - sum_t * sum_u / count) / sxx
-    return (sum_u - slope * sum_t) / count, slope, sxx
+    sums = u.sum(axis=0).tolist()
+    slopes = [(tu - sum_t * su / count) / sxx
+              for tu, su in zip((t @ u).tolist(), sums, strict=True)]
+    intercepts = [(su - b * sum_t) / count for su, b in zip(sums, slopes, strict=True)]
+    return intercepts, slopes, sxx
 
 
-def _inliers(sizes: np.ndarray, t: np.ndarray, intercept: float, slope: float,
-              among: np.ndarray | None) -> np.ndarray:
-    """Which samples are inliers: size within `OUTLIER_SHARE` of the line (or three robust
-    standard deviations of the samples `among`, when those jitter more)."""
-    share = np.abs(sizes * (intercept + slope * t) - 1.0)
-    limit = OUTLIER_SHARE
-    if float(share.max()) > limit:  # the spread matters only when something is beyond
-        pool = share if among is None else share[among]
-        middle = len(pool) // 2  # the median (upper for an even count), cheaply
-        limit = max(limit, 3.0 * 1.4826 * float(np.partition(pool, middle)[middle]))
-    return share <= limit
+def _outlier_limit(share: np.ndarray, among: np.ndarray | None) -> float:
+    """The share of the size beyond which a sample is an outlier: `OUTLIER_SHARE`, or three
+    robust standard deviations of the samples `among` (all: None), when those jitter more.
+    Called only when some sample is beyond `OUTLIER_SHARE`."""
+    pool = share if among is None else share[among]
+    middle = len(pool) // 2  # the median (upper for an even count), cheaply
+    return max(OUTLIER_SHARE, 3.0 * 1.4826 * float(np.partition(pool, middle)[middle]))
+
+
+def _shares(sizes: np.ndarray, t: np.ndarray, intercept: float, slope: float
+            ) -> np.ndarray:
+    """Each sample's relative size deviation from the line 1/size = intercept + slope t."""
+    return np.abs(sizes * (intercept + slope * t) - 1.0)
 
 
 def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
@@ -127,7 +133,11 @@ def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
     merged with a neighbour or was half hidden do not bend the line. The slope's standard
     error is inflated by the residuals' lag-one autocorrelation: a small object's size grows
     in one-pixel steps, whose residuals are not independent, and the plain error would claim
-    a precision the staircase does not have."""
+    a precision the staircase does not have.
+
+    It runs for every tracked object on every frame, so the common case (every sample near
+    the line) takes a dozen numpy calls on the window, and the refit only happens when some
+    sample is beyond `OUTLIER_SHARE`."""
     if len(times_s) < 3:
         return None
     t = times_s - times_s[-1]
@@ -135,22 +145,34 @@ def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
     lines = _lines(t, u)
     if lines is None:
         return None
-    inliers = _inliers(sizes_px[:, 0], t, float(lines[0][0]), float(lines[1][0]), None)
+    sizes = sizes_px[:, 0]
+    share = _shares(sizes, t, lines[0][0], lines[1][0])
     kept: np.ndarray | None = None
-    if not inliers.all():  # fit again without the outliers, and check against that line
-        kept = inliers
-        if kept.sum() < 3:
-            return None
-        lines = _lines(t[kept], u[kept])
-        if lines is None:
-            return None
-        inliers = _inliers(sizes_px[:, 0], t, float(lines[0][0]), float(lines[1][0]), kept)
+    inliers: np.ndarray | None = None
+    if float(share.max()) > OUTLIER_SHARE:
+        inliers = share <= _outlier_limit(share, None)
+        if not inliers.all():  # fit again without the outliers, and check against that line
+            kept = inliers
+            if kept.sum() < 3:
+                return None
+            lines = _lines(t[kept], u[kept])
+            if lines is None:
+                return None
+            share = _shares(sizes, t, lines[0][0], lines[1][0])
+            limit = OUTLIER_SHARE
+            if float(share.max()) > limit:
+                limit = _outlier_limit(share, kept)
+            inliers = share <= limit
     intercept, slope, sxx = lines
-    a, b = float(intercept[0]), float(slope[0])
-    last_inlier, inlier_share = bool(inliers[-1]), float(inliers.mean())
+    a, b = intercept[0], slope[0]
+    if kept is None:  # every sample is on the line
+        last_inlier, inlier_share = True, 1.0
+    else:
+        assert inliers is not None
+        last_inlier, inlier_share = bool(inliers[-1]), float(inliers.mean())
     residuals = u[:, 0] - (a + b * t) if kept is None else (u[:, 0] - (a + b * t))[kept]
     dof = len(residuals) - 2
-    sizes_kept = sizes_px[:, 0] if kept is None else sizes_px[kept, 0]
+    sizes_kept = sizes if kept is None else sizes[kept]
     deviations = residuals * sizes_kept
     spread = math.sqrt(float(deviations @ deviations) / len(deviations))
     if dof <= 0 or b >= 0:
@@ -162,7 +184,7 @@ def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
         variance *= (1.0 + lag) / (1.0 - lag)
     slope_error = math.sqrt(variance / sxx) / -b
     ttc = [a_k / -b_k if b_k < 0 and a_k > 0 else None
-           for a_k, b_k in zip(intercept.tolist(), slope.tolist(), strict=True)]
+           for a_k, b_k in zip(intercept, slope, strict=True)]
     return ContactFit(ttc, slope_error, last_inlier, inlier_share, a, b, spread)
 
 
