@@ -92,17 +92,29 @@ class ContactFit:
     spread: float = 0.0
 
 
+#: Ones to sum a window by a dot product (cheaper than `ndarray.sum` on a few dozen values);
+#: grown when a longer window comes.
+_ones = np.ones(256)
+
+
+def _summer(count: int) -> np.ndarray:
+    global _ones
+    if count > len(_ones):
+        _ones = np.ones(2 * count)
+    return _ones[:count]
+
+
 def _lines(t: np.ndarray, u: np.ndarray) -> tuple[list[float], list[float], float] | None:
     """Least-squares lines u = a + b t, one per column of u: (a, b, sum of squared time
     deviations), or None when the times do not spread. The per-column arithmetic is on
-    Python floats: for three columns that is cheaper than numpy's per-call overhead, and
-    the same IEEE operations give the same values."""
+    Python floats: for three columns that is cheaper than numpy's per-call overhead."""
     count = len(t)
-    sum_t = float(t.sum())
+    ones = _summer(count)
+    sum_t = float(ones @ t)
     sxx = float(t @ t) - sum_t * sum_t / count
     if sxx <= 0:
         return None
-    sums = u.sum(axis=0).tolist()
+    sums = (ones @ u).tolist()
     slopes = [(tu - sum_t * su / count) / sxx
               for tu, su in zip((t @ u).tolist(), sums, strict=True)]
     intercepts = [(su - b * sum_t) / count for su, b in zip(sums, slopes, strict=True)]
@@ -118,13 +130,16 @@ def _outlier_limit(share: np.ndarray, among: np.ndarray | None) -> float:
     return max(OUTLIER_SHARE, 3.0 * 1.4826 * float(np.partition(pool, middle)[middle]))
 
 
-def _shares(sizes: np.ndarray, t: np.ndarray, intercept: float, slope: float
-            ) -> np.ndarray:
-    """Each sample's relative size deviation from the line 1/size = intercept + slope t."""
-    return np.abs(sizes * (intercept + slope * t) - 1.0)
+def _off_line(u: np.ndarray, sizes: np.ndarray, t: np.ndarray, intercept: float,
+              slope: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each sample's residual from the line 1/size = intercept + slope t, and its relative
+    size deviation (the residual times the size; its magnitude is the outlier test's)."""
+    residuals = u - (intercept + slope * t)
+    return residuals, residuals * sizes
 
 
-def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
+def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray,
+               inverse: np.ndarray | None = None) -> ContactFit | None:
     """Fit 1/size against time for every column of `sizes_px` (n x k), the first column
     deciding which samples are outliers.
 
@@ -135,21 +150,25 @@ def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
     in one-pixel steps, whose residuals are not independent, and the plain error would claim
     a precision the staircase does not have.
 
-    It runs for every tracked object on every frame, so the common case (every sample near
-    the line) takes a dozen numpy calls on the window, and the refit only happens when some
+    `inverse`, if given, is 1 / `sizes_px` (the stage keeps it with the samples). This runs
+    for every tracked object on every frame, so the common case (every sample near the line)
+    takes about a dozen numpy calls on the window, and the refit only happens when some
     sample is beyond `OUTLIER_SHARE`."""
     if len(times_s) < 3:
         return None
     t = times_s - times_s[-1]
-    u = 1.0 / sizes_px
+    u = 1.0 / sizes_px if inverse is None else inverse
     lines = _lines(t, u)
     if lines is None:
         return None
-    sizes = sizes_px[:, 0]
-    share = _shares(sizes, t, lines[0][0], lines[1][0])
-    kept: np.ndarray | None = None
-    inliers: np.ndarray | None = None
-    if float(share.max()) > OUTLIER_SHARE:
+    sizes, u_size = sizes_px[:, 0], u[:, 0]
+    residuals, deviations = _off_line(u_size, sizes, t, lines[0][0], lines[1][0])
+    last_inlier, inlier_share = True, 1.0
+    deviation_squares = float(deviations @ deviations)
+    # No sample can be beyond OUTLIER_SHARE when the squares of all of them add up to less:
+    # the usual frame, decided without looking at each sample.
+    share = np.abs(deviations) if deviation_squares > OUTLIER_SHARE**2 else None
+    if share is not None and float(share.max()) > OUTLIER_SHARE:
         inliers = share <= _outlier_limit(share, None)
         if not inliers.all():  # fit again without the outliers, and check against that line
             kept = inliers
@@ -158,23 +177,19 @@ def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
             lines = _lines(t[kept], u[kept])
             if lines is None:
                 return None
-            share = _shares(sizes, t, lines[0][0], lines[1][0])
+            residuals, deviations = _off_line(u_size, sizes, t, lines[0][0], lines[1][0])
+            share = np.abs(deviations)
             limit = OUTLIER_SHARE
             if float(share.max()) > limit:
                 limit = _outlier_limit(share, kept)
             inliers = share <= limit
+            last_inlier, inlier_share = bool(inliers[-1]), float(inliers.mean())
+            residuals, deviations = residuals[kept], deviations[kept]
+            deviation_squares = float(deviations @ deviations)
     intercept, slope, sxx = lines
     a, b = intercept[0], slope[0]
-    if kept is None:  # every sample is on the line
-        last_inlier, inlier_share = True, 1.0
-    else:
-        assert inliers is not None
-        last_inlier, inlier_share = bool(inliers[-1]), float(inliers.mean())
-    residuals = u[:, 0] - (a + b * t) if kept is None else (u[:, 0] - (a + b * t))[kept]
     dof = len(residuals) - 2
-    sizes_kept = sizes if kept is None else sizes[kept]
-    deviations = residuals * sizes_kept
-    spread = math.sqrt(float(deviations @ deviations) / len(deviations))
+    spread = math.sqrt(deviation_squares / len(deviations))
     if dof <= 0 or b >= 0:
         return ContactFit([None] * u.shape[1], math.inf, last_inlier, inlier_share, a, b, spread)
     squares = float(residuals @ residuals)
@@ -213,7 +228,7 @@ class TimeToContact(Stage):
         #: Each track's last fitted line: (time of its last sample, intercept, slope, spread).
         self._lines: dict[int, tuple[float, float, float, float]] = {}
         #: Each track's recent samples off its line, in a row (a merge, an occlusion).
-        self._off_line: dict[int, list[tuple[float, float, float, float]]] = {}
+        self._off_line: dict[int, list[tuple[float, ...]]] = {}
 
     def process(self, ctx: FrameContext) -> None:
         p: TimeToContactParams = self.params
@@ -237,7 +252,7 @@ class TimeToContact(Stage):
             return None
         window = self._history.get(track_id)
         if window is None:
-            window = self._history[track_id] = SampleWindow(4)
+            window = self._history[track_id] = SampleWindow(7)
         self._last_seen[track_id] = t
         if self._clipped(detection, frame_size):
             window.clear()  # a box cut by the frame edge grows as it enters: not an approach
@@ -245,7 +260,9 @@ class TimeToContact(Stage):
             return None
         _, _, w, h = detection.bbox
         size = math.sqrt(detection.area_px)
-        sample = (t, size, float(w), float(h))
+        # the inverses go in with the sizes: the fit is over 1/size
+        sample = (t, size, float(w), float(h), 1.0 / size, 1.0 / w if w > 0 else math.inf,
+                  1.0 / h if h > 0 else math.inf)
         if self._off_its_line(track_id, sample):
             return None  # held out of the history: null rather than a wrong value
         window.append(sample)
@@ -254,14 +271,14 @@ class TimeToContact(Stage):
             # a few pixels of blob jitter swamp its growth; its size still goes into the
             # history, the baseline of the estimates once it is larger
             return None
-        recent = window.rows(since=t - p.window_s)
-        if len(recent) < p.min_samples or t - recent[0, 0] < p.window_s / 2:
+        since = t - p.window_s
+        if window.count(since) < p.min_samples or t - window.first_time(since) < p.window_s / 2:
             return None
         # Far from contact the object grows slowly: fit the longer history, which a constant
         # speed leaves unbiased and which halves the jitter. Which one follows the previous
         # frame's estimate, so that each frame needs one fit.
-        samples = window.rows() if track_id in self._far else recent
-        fit = robust_fit(samples[:, 0], samples[:, 1:])
+        samples = window.rows() if track_id in self._far else window.rows(since)
+        fit = robust_fit(samples[:, 0], samples[:, 1:4], samples[:, 4:])
         if fit is not None and math.isfinite(fit.slope):
             self._lines[track_id] = (t, fit.intercept, fit.slope, fit.spread)
         if fit is not None and fit.ttc_s[0] is not None and (
@@ -282,7 +299,7 @@ class TimeToContact(Stage):
                 return None
         return round(ttc, 3)
 
-    def _off_its_line(self, track_id: int, sample: tuple[float, float, float, float]) -> bool:
+    def _off_its_line(self, track_id: int, sample: tuple[float, ...]) -> bool:
         """Whether this frame's size is off the line the track's history fits (by more than
         `OUTLIER_SHARE`, or four times the fit's own spread), so it is kept out of the
         history: a blob that merged with a neighbour or is half hidden. Off-line samples

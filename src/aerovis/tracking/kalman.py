@@ -36,7 +36,7 @@ class BoxKalman:
     kept in five lists of four floats (one slot per coordinate) and updated in plain loops:
     the filter runs for every track on every frame."""
 
-    __slots__ = ("position", "rate", "pp", "pr", "rr")
+    __slots__ = ("position", "pp", "pr", "rate", "rr")
 
     def __init__(self, box: tuple[float, float, float, float]) -> None:
         size = max(box[2], box[3], 1.0)
