@@ -12,7 +12,9 @@ each stage, per clip and over all clips.
 detection, and every event) to benchmarks/out/replay/NAME/; `--compare NAME` checks the
 present code's outputs against a saved run field by field: the same track ids and events at
 the same frames, numbers within 1e-6 relative. Save with one version of the code, change it,
-then compare.
+then compare. To time another version of the code on the same detections, run this script
+with that version's `src` first on PYTHONPATH (e.g. `git archive main src | tar -x -C
+/tmp/old`, then `PYTHONPATH=/tmp/old/src python benchmarks/decision_replay.py`).
 
 Clips: the benchmark's swarm (10 obstacles, `tracks_events.py`), the shipped
 tracks-crossing.mp4 and tracks-approach.mp4, and the approach clips of seeds 41, 301 and 401
@@ -40,7 +42,6 @@ import numpy as np
 from aerovis.frame import Detection, Frame
 from aerovis.pipeline.loader import load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
-from aerovis.pipeline.shipped import resolve_pipeline
 from aerovis.sources.base import FrameSelection
 from aerovis.sources.video import VideoSource
 from aerovis.stages.base import FrameContext, Stage
@@ -76,7 +77,9 @@ def clip_path(clip: str) -> Path:
 
 
 def _pipeline_stages() -> tuple[list[Stage], list[Stage]]:
-    spec = load_pipeline_file(resolve_pipeline("red-obstacle-track"), hfov_deg=HFOV_DEG)
+    # the file in the repository, so that another version of the code (PYTHONPATH) replays
+    # the same pipeline
+    spec = load_pipeline_file(REPO / "pipelines" / "red-obstacle-track.yaml", hfov_deg=HFOV_DEG)
     detection = [s for s in spec.stages if s.name not in DECISION_STAGES]
     decision = [s for s in spec.stages if s.name in DECISION_STAGES]
     return detection, decision

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from pydantic import Field
 
+from aerovis.frame import Detection
 from aerovis.stages.base import FrameContext, Params, Stage, StageSetup, register
 from aerovis.tracking.tracker import NOMINAL_FPS, Tracker, TrackerSettings
 
@@ -62,23 +63,29 @@ class Track(Stage):
         has_time = frame.t is not None
         time_s = frame.t if frame.t is not None else frame.index / NOMINAL_FPS
         wanted = self.params.labels
-        by_label: dict[str, list[int]] = {}
-        for i, detection in enumerate(ctx.detections):
+        height, width = ctx.image.shape[:2]
+        by_label: dict[str, list[Detection]] = {}
+        for detection in ctx.detections:
             if wanted is None or detection.label in wanted:
-                by_label.setdefault(detection.label, []).append(i)
-        for label in sorted(set(by_label) | set(self._trackers)):
-            indices = by_label.get(label, [])
+                group = by_label.get(detection.label)
+                if group is None:
+                    by_label[detection.label] = [detection]
+                else:
+                    group.append(detection)
+        labels = by_label.keys() | self._trackers.keys()
+        for label in sorted(labels) if len(labels) > 1 else labels:
+            detections = by_label.get(label, [])
             tracker = self._trackers.get(label)
             if tracker is None:
                 tracker = self._trackers[label] = Tracker(self._settings, self._next_id)
             boxes = []
-            for i in indices:
-                x, y, w, h = ctx.detections[i].bbox
-                boxes.append((x + w / 2, y + h / 2, float(max(w, 1)), float(max(h, 1))))
-            height, width = ctx.image.shape[:2]
+            for detection in detections:
+                x, y, w, h = detection.bbox
+                boxes.append((x + w / 2, y + h / 2, float(w if w > 1 else 1),
+                              float(h if h > 1 else 1)))
             matches = tracker.step(frame.index, time_s, boxes, (width, height))
-            for i, match in zip(indices, matches, strict=True):
-                extra = ctx.detections[i].extra
+            for detection, match in zip(detections, matches, strict=True):
+                extra = detection.extra
                 extra["track_id"] = match.track_id
                 extra["age_frames"] = match.age_frames
                 extra["velocity_px_s"] = (

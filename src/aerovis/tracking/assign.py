@@ -5,6 +5,7 @@ far apart to be the same object."""
 from __future__ import annotations
 
 import math
+from bisect import bisect_left, bisect_right
 from collections.abc import Sequence
 
 import numpy as np
@@ -49,17 +50,6 @@ def shares_edges(predicted: Box, detected: Box) -> bool:
     return True
 
 
-def _centre_iou(a: Box, b: Box) -> float:
-    """`iou` of two centre-size boxes with the arithmetic of `boxes.iou` written out: this
-    runs for every candidate pair of every frame."""
-    ax, ay, bx, by = a[0] - a[2] / 2, a[1] - a[3] / 2, b[0] - b[2] / 2, b[1] - b[3] / 2
-    width = min(ax + a[2], bx + b[2]) - max(ax, bx)
-    height = min(ay + a[3], by + b[3]) - max(ay, by)
-    shared = max(width, 0.0) * max(height, 0.0)
-    union = a[2] * a[3] + b[2] * b[3] - shared
-    return shared / union if shared > 0 and union > 0 else 0.0
-
-
 def pair_cost(predicted: Box, detected: Box, min_iou: float, max_distance_diag: float) -> float:
     """Cost of calling `detected` the same object as `predicted`, lower is likelier:
 
@@ -69,20 +59,39 @@ def pair_cost(predicted: Box, detected: Box, min_iou: float, max_distance_diag: 
     - similar sizes, no overlap, centres within the gate: 1.5 to 2.5;
     - anything else is forbidden.
     """
-    dx, dy = abs(predicted[0] - detected[0]), abs(predicted[1] - detected[1])
-    distance = math.hypot(dx, dy)
     gate = max(max_distance_diag * math.hypot(predicted[2], predicted[3]), 1e-9)
-    apart = (dx > (predicted[2] + detected[2]) / 2 + NEST_PAD * predicted[2] + 3.0
-             or dy > (predicted[3] + detected[3]) / 2 + NEST_PAD * predicted[3] + 3.0)
+    return _cost(predicted, detected, gate, min_iou)
+
+
+def _cost(predicted: Box, detected: Box, gate: float, min_iou: float) -> float:
+    """`pair_cost` given the prediction's gate (the same for all its pairs). Written out
+    with conditional expressions where `pair_cost` reads best with min and max (`b if b > a
+    else a` is what max(a, b) returns, without the call): it runs for every candidate pair
+    of every frame."""
+    px, py, pw, ph = predicted
+    qx, qy, qw, qh = detected
+    dx, dy = abs(px - qx), abs(py - qy)
+    distance = math.hypot(dx, dy)
+    apart = (dx > (pw + qw) / 2 + NEST_PAD * pw + 3.0
+             or dy > (ph + qh) / 2 + NEST_PAD * ph + 3.0)
     if apart and distance > gate:  # most pairs of a busy frame: decided without the rest
         return _FORBIDDEN
-    area_ratio = (detected[2] * detected[3]) / max(predicted[2] * predicted[3], 1e-9)
+    area_p = pw * ph
+    area_ratio = (qw * qh) / (1e-9 if area_p < 1e-9 else area_p)
     similar = SIMILAR_AREA[0] <= area_ratio <= SIMILAR_AREA[1]
-    overlap = _centre_iou(predicted, detected)
+    # the IoU of the two boxes, with the arithmetic of `boxes.iou` of their corner forms
+    ax, ay, bx, by = px - pw / 2, py - ph / 2, qx - qw / 2, qy - qh / 2
+    right_a, right_b, bottom_a, bottom_b = ax + pw, bx + qw, ay + ph, by + qh
+    width = ((right_b if right_b < right_a else right_a) - (bx if bx > ax else ax))
+    height = ((bottom_b if bottom_b < bottom_a else bottom_a) - (by if by > ay else ay))
+    shared = (0.0 if width < 0.0 else width) * (0.0 if height < 0.0 else height)
+    union = area_p + qw * qh - shared
+    overlap = shared / union if shared > 0 and union > 0 else 0.0
     if similar and overlap > 0 and overlap >= min_iou:
-        return 1.0 - overlap + 0.1 * min(distance / gate, 1.0)
-    pad_w, pad_h = NEST_PAD * predicted[2] + 3.0, NEST_PAD * predicted[3] + 3.0
-    padded = (predicted[0], predicted[1], predicted[2] + 2 * pad_w, predicted[3] + 2 * pad_h)
+        share = distance / gate
+        return 1.0 - overlap + 0.1 * (1.0 if share > 1.0 else share)
+    pad_w, pad_h = NEST_PAD * pw + 3.0, NEST_PAD * ph + 3.0
+    padded = (px, py, pw + 2 * pad_w, ph + 2 * pad_h)
     nested = max(containment(detected, padded), containment(predicted, detected))
     if nested >= 0.6 and shares_edges(predicted, detected):
         return 1.0 + 0.5 * (1.0 - nested) / 0.4
@@ -91,24 +100,33 @@ def pair_cost(predicted: Box, detected: Box, min_iou: float, max_distance_diag: 
     return _FORBIDDEN
 
 
+#: Relative slack of the sweep's reach, so that rounding can never leave out a pair the
+#: exact test would keep.
+_REACH_SLACK = 1e-9
+
+
 def allowed_pairs(predicted: Sequence[Box], detected: Sequence[Box], min_iou: float,
                   max_distance_diag: float) -> list[tuple[float, int, int]]:
-    """(cost, track index, detection index) of every pair `pair_cost` allows.
+    """(cost, track index, detection index) of every pair `pair_cost` allows, in no
+    particular order.
 
-    Most pairs of a busy frame are far apart; the test that rules those out (the first of
-    `pair_cost`, with the same arithmetic) runs inline here with each track's terms computed
-    once, and only the pairs it leaves get the full cost."""
+    Most pairs of a busy frame are far apart. A pair `pair_cost` does not rule out at once
+    has its centres closer along x than the larger of the gate and the half widths plus the
+    padding; with the detections sorted by x, each track looks only at those within that
+    reach (a bisection), and only they get the full cost."""
+    centres_x = [d[0] for d in detected]
+    order = sorted(range(len(detected)), key=centres_x.__getitem__)
+    xs = [centres_x[di] for di in order]
+    widest = max([d[2] for d in detected])
     found = []
     for ti, p in enumerate(predicted):
-        px, py, pw, ph = p
-        gate = max(max_distance_diag * math.hypot(pw, ph), 1e-9)
-        pad_w, pad_h = NEST_PAD * pw, NEST_PAD * ph
-        for di, d in enumerate(detected):
-            dx, dy = abs(px - d[0]), abs(py - d[1])
-            if ((dx > (pw + d[2]) / 2 + pad_w + 3.0 or dy > (ph + d[3]) / 2 + pad_h + 3.0)
-                    and math.hypot(dx, dy) > gate):
-                continue
-            cost = pair_cost(p, d, min_iou, max_distance_diag)
+        gate = max(max_distance_diag * math.hypot(p[2], p[3]), 1e-9)
+        reach = max((p[2] + widest) / 2 + NEST_PAD * p[2] + 3.0, gate)
+        reach += _REACH_SLACK * reach + _REACH_SLACK
+        start = bisect_left(xs, p[0] - reach)
+        for position in range(start, bisect_right(xs, p[0] + reach, start)):
+            di = order[position]
+            cost = _cost(p, detected[di], gate, min_iou)
             if cost < _FORBIDDEN:
                 found.append((cost, ti, di))
     return found

@@ -51,9 +51,10 @@ class BoxKalman:
 
     def predict(self, dt_s: float) -> None:
         """Advance the state by `dt_s` seconds."""
-        dt = max(dt_s, 0.0)
-        size = self._size()
+        dt = 0.0 if dt_s < 0.0 else dt_s  # max(dt_s, 0.0), without the call
         position, rate, pp, pr, rr = self.position, self.rate, self.pp, self.pr, self.rr
+        size = position[3] if position[3] > position[2] else position[2]
+        size = 1.0 if size < 1.0 else size
         dt2, dt3, dt4 = dt**2, dt**3, dt**4
         for i in range(4):
             accel_var = (_ACCEL[i] * size) ** 2
@@ -61,8 +62,10 @@ class BoxKalman:
             pp[i] += dt * (2.0 * pr[i] + dt * rr[i]) + accel_var * dt4 / 4.0
             pr[i] += dt * rr[i] + accel_var * dt3 / 2.0
             rr[i] += accel_var * dt2
-        position[2] = max(position[2], 1.0)
-        position[3] = max(position[3], 1.0)
+        if position[2] < 1.0:
+            position[2] = 1.0
+        if position[3] < 1.0:
+            position[3] = 1.0
 
     def update(self, box: tuple[float, float, float, float]) -> None:
         """Correct the state with a measured box (cx, cy, w, h)."""

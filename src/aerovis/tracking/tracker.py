@@ -54,7 +54,7 @@ class Track:
         return self.track_id is not None
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Match:
     """What the tracker says about one detection of the frame."""
 
@@ -90,10 +90,10 @@ def measurement(predicted: Box, detected: Box, lengths: list[float],
             corrected = True
             continue
         off_low, off_high = abs(low_d - low_p), abs(high_d - high_p)
-        one_sided = min(off_low, off_high) <= ONE_SIDED * max(off_low, off_high)
-        if (at_low or not confirmed or not one_sided
+        if (at_low or not confirmed
+                or not min(off_low, off_high) <= ONE_SIDED * max(off_low, off_high)
                 or abs(off_low - off_high) <= EDGE_TOLERANCE * length_p + 2.5):
-            lengths[axis] = length_d
+            lengths[axis] = length_d  # seen whole (or no one edge to trust)
             continue
         half = lengths[axis] / 2
         centre[axis] = low_d + half if off_low <= off_high else high_d - half
@@ -147,15 +147,20 @@ class Tracker:
         spurious new track cannot take an established object's detection."""
         s = self.settings
         by_box: dict[int, Track] = {}
-        for confirmed in (True, False):
-            tracks = [t for t in self.tracks if t.confirmed == confirmed]
-            free = [bi for bi in range(len(boxes)) if bi not in by_box]
-            pairs = assign([t.kalman.box() for t in tracks], [boxes[bi] for bi in free],
-                           s.min_iou, s.max_distance_diag)
+        confirmed = [t for t in self.tracks if t.track_id is not None]
+        tentative = [t for t in self.tracks if t.track_id is None]
+        for tracks in (confirmed, tentative):
+            if not tracks:
+                continue
+            free = ([bi for bi in range(len(boxes)) if bi not in by_box] if by_box
+                    else list(range(len(boxes))))
+            predicted = [t.kalman.box() for t in tracks]
+            pairs = assign(predicted, [boxes[bi] for bi in free], s.min_iou,
+                           s.max_distance_diag)
             for ti, fi in pairs:
                 track, bi = tracks[ti], free[fi]
-                box, corrected = measurement(track.kalman.box(), boxes[bi], track.lengths,
-                                             frame_size, track.confirmed)
+                box, corrected = measurement(predicted[ti], boxes[bi], track.lengths,
+                                             frame_size, track.track_id is not None)
                 track.kalman.update(box)
                 if corrected:  # the size seen was not the object's: it did not change
                     track.kalman.hold_size()
