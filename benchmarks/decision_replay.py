@@ -21,12 +21,16 @@ tracks-crossing.mp4 and tracks-approach.mp4, and the approach clips of seeds 41,
 (`ttc_accuracy.py`).
 
     python benchmarks/decision_replay.py [--rounds 3] [--clips swarm crossing ...]
-        [--save NAME | --compare NAME]
+        [--save NAME | --compare NAME | --write-golden PATH]
+
+`--write-golden samples/golden/decision-replay.json.gz --clips swarm crossing approach
+ttc-41` wrote the file the test replays (with the code before its speed-up, 2026-12-15).
 """
 
 from __future__ import annotations
 
 import argparse
+import gzip
 import importlib.util
 import json
 import math
@@ -186,6 +190,9 @@ def main() -> None:
     action = parser.add_mutually_exclusive_group()
     action.add_argument("--save", metavar="NAME", help="save the outputs under this name")
     action.add_argument("--compare", metavar="NAME", help="compare with outputs saved so")
+    action.add_argument("--write-golden", type=Path, metavar="PATH",
+                        help="write the clips' detections and outputs as a gzipped golden "
+                             "file (tests/test_decision_replay.py replays it)")
     args = parser.parse_args()
     _, stages = _pipeline_stages()
     names = [stage.name for stage in stages]
@@ -196,6 +203,7 @@ def main() -> None:
     totals = [0.0] * len(stages)
     frames_total = 0
     failed = False
+    golden: dict[str, Any] = {}
     for clip in args.clips:
         rows = recorded_frames(clip)
         per_round = []
@@ -212,6 +220,7 @@ def main() -> None:
               + " ".join(f"{1e3 * c / frames:>13.3f} ms" for c in cpu_median)
               + f" {1e3 * sum(cpu_median) / frames:>5.3f} ms")
         plain = _plain(outputs)
+        golden[clip] = {"frames": rows, "outputs": plain}
         saved = OUT / (args.save or args.compare or "") / f"{clip}.outputs.json"
         if args.save:
             saved.parent.mkdir(parents=True, exist_ok=True)
@@ -228,6 +237,9 @@ def main() -> None:
     print(f"  {'all clips':<10} {frames_total:>6} {'':>10} "
           + " ".join(f"{1e3 * c / frames_total:>13.3f} ms" for c in totals)
           + f" {1e3 * sum(totals) / frames_total:>5.3f} ms")
+    if args.write_golden:
+        args.write_golden.write_bytes(gzip.compress(json.dumps(golden).encode(), mtime=0))
+        print(f"  wrote {args.write_golden} ({args.write_golden.stat().st_size} bytes)")
     if failed:
         raise SystemExit(1)
 
