@@ -114,6 +114,12 @@ class Events(Stage):
 
     def __init__(self, params: EventsParams, setup: StageSetup) -> None:
         super().__init__(params, setup)
+        # Which method each rule needs, decided once (the rules do not change): the per-track
+        # rules run for every track on every frame.
+        handlers = {"appeared": self._appeared, "cleared": self._cleared,
+                    "approach": self._condition, "inside": self._condition}
+        self._rules = [(number, rule, None if rule.event == "flag" else handlers[rule.event])
+                       for number, rule in enumerate(params.rules)]
         self.reset()
 
     def slots_read(self) -> tuple[str, ...]:
@@ -145,16 +151,17 @@ class Events(Stage):
                     memory = self._tracks[track_id] = _TrackMemory(detection.label, frame.index,
                                                                    frame.t)
                 memory.last_index, memory.last_t = frame.index, frame.t
-        for number, rule in enumerate(self.params.rules):
-            if rule.event == "flag":
+        tracks = sorted(self._tracks.items())  # the rules add and drop no track
+        for number, rule, handler in self._rules:
+            if handler is None:
                 self._flag(ctx, number, rule)
                 continue
-            for track_id in sorted(self._tracks):
-                memory = self._tracks[track_id]
-                if rule.label is not None and memory.label != rule.label:
+            label = rule.label
+            for track_id, memory in tracks:
+                if label is not None and memory.label != label:
                     continue
-                self._track_rule(ctx, number, rule, track_id, memory, seen.get(track_id),
-                                 (width, height))
+                handler(ctx, number, rule, track_id, memory, seen.get(track_id),
+                        (width, height))
         self._forget(frame.index)
 
     def _emit(self, ctx: FrameContext, rule: EventRule, **values: Any) -> None:
@@ -166,31 +173,38 @@ class Events(Stage):
         if changed is not None:
             self._emit(ctx, rule, label=rule.label, value=changed)
 
-    def _track_rule(self, ctx: FrameContext, number: int, rule: EventRule, track_id: int,
-                    memory: _TrackMemory, detection: Detection | None,
-                    size: tuple[int, int]) -> None:
+    def _appeared(self, ctx: FrameContext, number: int, rule: EventRule, track_id: int,
+                  memory: _TrackMemory, detection: Detection | None,
+                  size: tuple[int, int]) -> None:
+        """`appeared`: once a track has been seen for the rule's dwell."""
+        if number in memory.appeared:
+            return
+        gate = memory.conditions.get(number) or memory.conditions.setdefault(
+            number, Debounce(rule.rise(), Dwell(1)))
+        if gate.update(detection is not None, ctx.frame.t):
+            memory.appeared.add(number)
+            assert detection is not None
+            self._emit(ctx, rule, track_id=track_id, label=memory.label,
+                       center=list(detection.center), bbox=list(detection.bbox))
+
+    def _cleared(self, ctx: FrameContext, number: int, rule: EventRule, track_id: int,
+                 memory: _TrackMemory, detection: Detection | None,
+                 size: tuple[int, int]) -> None:
+        """`cleared`: once a seen track has been unseen for the rule's dwell."""
+        gate = memory.unseen.get(number) or memory.unseen.setdefault(
+            number, Debounce(rule.rise(), Dwell(1)))
+        if gate.update(detection is None, ctx.frame.t):
+            self._emit(ctx, rule, track_id=track_id, label=memory.label,
+                       last_frame=memory.last_index)
+            memory.cleared = True
+
+    def _condition(self, ctx: FrameContext, number: int, rule: EventRule, track_id: int,
+                   memory: _TrackMemory, detection: Detection | None,
+                   size: tuple[int, int]) -> None:
+        """`approach` and `inside`: a debounced condition on a seen track."""
+        if detection is None:  # an unseen track holds its state
+            return
         t = ctx.frame.t
-        if rule.event == "appeared":
-            if number in memory.appeared:
-                return
-            gate = memory.conditions.get(number) or memory.conditions.setdefault(
-                number, Debounce(rule.rise(), Dwell(1)))
-            if gate.update(detection is not None, t):
-                memory.appeared.add(number)
-                assert detection is not None
-                self._emit(ctx, rule, track_id=track_id, label=memory.label,
-                           center=list(detection.center), bbox=list(detection.bbox))
-            return
-        if rule.event == "cleared":
-            gate = memory.unseen.get(number) or memory.unseen.setdefault(
-                number, Debounce(rule.rise(), Dwell(1)))
-            if gate.update(detection is None, t):
-                self._emit(ctx, rule, track_id=track_id, label=memory.label,
-                           last_frame=memory.last_index)
-                memory.cleared = True
-            return
-        if detection is None:  # approach, inside: an unseen track holds its state
-            return
         gate = memory.conditions.get(number) or memory.conditions.setdefault(
             number, Debounce(rule.rise(), rule.fall()))
         if rule.event == "approach":

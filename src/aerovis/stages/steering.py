@@ -47,17 +47,23 @@ class Steering(Stage):
         height, width = ctx.image.shape[:2]
         if self._size != (width, height):
             self._size, self._camera = (width, height), _intrinsics(self.setup, width, height)
+        # the image centre and half sizes, once a frame; clamping to -1..1 written out
+        # (`b if b < a else a` is min(a, b)) since this runs for every detection
+        centre_u, centre_v = (width - 1) / 2, (height - 1) / 2
+        half_w, half_h = width / 2, height / 2
+        degrees, atan = math.degrees, math.atan
         for detection in ctx.detections:
             u, v = detection.center
             extra = detection.extra
-            extra["offset"] = [max(-1.0, min(1.0, (u - (width - 1) / 2) / (width / 2))),
-                               max(-1.0, min(1.0, (v - (height - 1) / 2) / (height / 2)))]
+            x = (u - centre_u) / half_w
+            y = (v - centre_v) / half_h
+            x = x if x < 1.0 else 1.0
+            y = y if y < 1.0 else 1.0
+            extra["offset"] = [x if x > -1.0 else -1.0, y if y > -1.0 else -1.0]
             if self._camera is None:
                 extra["angle_deg"] = extra["size_deg"] = None
                 continue
             fx, fy, cx, cy = self._camera
-            extra["angle_deg"] = [math.degrees(math.atan((u - cx) / fx)),
-                                  math.degrees(math.atan((v - cy) / fy))]
+            extra["angle_deg"] = [degrees(atan((u - cx) / fx)), degrees(atan((v - cy) / fy))]
             _, _, w, h = detection.bbox
-            extra["size_deg"] = [math.degrees(2 * math.atan(w / 2 / fx)),
-                                 math.degrees(2 * math.atan(h / 2 / fy))]
+            extra["size_deg"] = [degrees(2 * atan(w / 2 / fx)), degrees(2 * atan(h / 2 / fy))]
