@@ -76,7 +76,7 @@ def fit_time_to_contact(times_s: np.ndarray, sizes_px: np.ndarray,
     return fit.ttc_s[0]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class ContactFit:
     """1/size against time fitted over a window: the time to contact of each size column,
     the first column's relative slope error and whether its last sample fits the line."""
@@ -203,6 +203,85 @@ def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray,
     return ContactFit(ttc, slope_error, last_inlier, inlier_share, a, b, spread)
 
 
+#: Columns of a track's sample rows: the time; the box's width and height; then the
+#: columns the window's sums are taken over (`_SUMMED`): a one, the time since the track's
+#: origin t', 1/size, 1/width, 1/height, the size s and t' s.
+_T, _W, _H, _ONE, _TREL, _U, _UW, _UH, _S, _TS = range(10)
+_SUMMED = slice(_ONE, _TS + 1)
+#: A track's origin moves up to its oldest sample once t' passes this many windows, which
+#: keeps the sums' cancellation small on a track followed for hours.
+_REBASE_WINDOWS = 4 * LONG_WINDOWS
+#: What `fit_from_sums` returns when the sums cannot decide and the samples must be looked at.
+NEEDS_SAMPLES = object()
+
+
+def sample_row(t: float, size: float, width: float, height: float, origin: float
+               ) -> tuple[float, ...]:
+    """A sample's row in a track's window (see `_T` ...): what the fit needs, computed once."""
+    since = t - origin
+    return (t, width, height, 1.0, since, 1.0 / size, 1.0 / width if width > 0 else math.inf,
+            1.0 / height if height > 0 else math.inf, size, since * size)
+
+
+def fit_from_sums(rows: np.ndarray) -> ContactFit | object | None:
+    """`robust_fit` of a window of sample rows from sums over it, when every sample is on
+    the line; else `NEEDS_SAMPLES`.
+
+    Every quantity of the fit is a sum over the samples: the lines' slopes and intercepts,
+    the residuals' squares and lag-one products, the squares of the size deviations
+    1 - s (a + b t). Two small matrix products give all the sums the fit needs (products
+    of the columns `_SUMMED`, and of consecutive rows), instead of a dozen numpy calls on
+    the window. When the deviations' squares add up to less than `OUTLIER_SHARE` squared,
+    no sample can be an outlier and the sums are the fit. Otherwise, and when the
+    residuals are too small for their sums to keep precision (a sum a million times
+    larger than the result), it says so and the caller fits the samples themselves."""
+    count = len(rows)
+    if count < 3:
+        return None
+    summed = rows[:, _SUMMED]
+    g = (summed.T @ summed).tolist()
+    n, sum_t, sum_tt = g[0][0], g[0][1], g[1][1]
+    sum_u, sum_tu = g[0][2:5], g[1][2:5]
+    if not math.isfinite(sum_u[0] + sum_u[1] + sum_u[2]):
+        return NEEDS_SAMPLES  # a zero width or height
+    last = float(rows[-1, _TREL])
+    if float(rows[0, _TREL]) == last:
+        return None  # the times do not spread
+    mean_t = sum_t / n
+    sxx = sum_tt - sum_t * mean_t
+    slopes = [(tu - sum_t * su / n) / sxx for tu, su in zip(sum_tu, sum_u, strict=True)]
+    # intercepts at the last sample, as robust_fit has them
+    intercepts = [su / n + b * (last - mean_t) for su, b in zip(sum_u, slopes, strict=True)]
+    b = slopes[0]
+    origin_intercept = sum_u[0] / n - b * mean_t  # at t' = 0
+    a0 = origin_intercept
+    deviation_squares = (n - 2 * a0 * g[0][5] - 2 * b * g[1][5] + a0 * a0 * g[5][5]
+                         + 2 * a0 * b * g[5][6] + b * b * g[6][6])
+    if deviation_squares > OUTLIER_SHARE**2 * (1 - 1e-9) or deviation_squares < 1e-12 * n:
+        return NEEDS_SAMPLES
+    sum_u0_centred = g[2][2] - sum_u[0] * sum_u[0] / n
+    squares = sum_u0_centred - b * (sum_tu[0] - sum_t * sum_u[0] / n)
+    if squares < 1e-6 * sum_u0_centred:
+        return NEEDS_SAMPLES
+    a = intercepts[0]
+    spread = math.sqrt(deviation_squares / count)
+    dof = count - 2
+    if dof <= 0 or b >= 0:
+        return ContactFit([None] * 3, math.inf, True, 1.0, a, b, spread)
+    variance = squares / dof
+    if count > 3:
+        lagged = (rows[:-1, _ONE:_U + 1].T @ rows[1:, _ONE:_U + 1]).tolist()
+        lag_sum = (lagged[2][2] - a0 * (lagged[2][0] + lagged[0][2])
+                   - b * (lagged[2][1] + lagged[1][2]) + a0 * a0 * lagged[0][0]
+                   + a0 * b * (lagged[1][0] + lagged[0][1]) + b * b * lagged[1][1])
+        lag = min(max(lag_sum / squares, 0.0), 0.9)
+        variance *= (1.0 + lag) / (1.0 - lag)
+    slope_error = math.sqrt(variance / sxx) / -b
+    ttc = [a_k / -b_k if b_k < 0 and a_k > 0 else None
+           for a_k, b_k in zip(intercepts, slopes, strict=True)]
+    return ContactFit(ttc, slope_error, True, 1.0, a, b, spread)
+
+
 @register
 class TimeToContact(Stage):
     name = "time_to_contact"
@@ -228,7 +307,9 @@ class TimeToContact(Stage):
         #: Each track's last fitted line: (time of its last sample, intercept, slope, spread).
         self._lines: dict[int, tuple[float, float, float, float]] = {}
         #: Each track's recent samples off its line, in a row (a merge, an occlusion).
-        self._off_line: dict[int, list[tuple[float, ...]]] = {}
+        self._off_line: dict[int, list[tuple[float, float, float, float]]] = {}
+        #: Each track's time origin of its window's t' column.
+        self._origins: dict[int, float] = {}
 
     def process(self, ctx: FrameContext) -> None:
         p: TimeToContactParams = self.params
@@ -252,7 +333,7 @@ class TimeToContact(Stage):
             return None
         window = self._history.get(track_id)
         if window is None:
-            window = self._history[track_id] = SampleWindow(7)
+            window = self._history[track_id] = SampleWindow(_TS + 1)
         self._last_seen[track_id] = t
         if self._clipped(detection, frame_size):
             window.clear()  # a box cut by the frame edge grows as it enters: not an approach
@@ -260,12 +341,10 @@ class TimeToContact(Stage):
             return None
         _, _, w, h = detection.bbox
         size = math.sqrt(detection.area_px)
-        # the inverses go in with the sizes: the fit is over 1/size
-        sample = (t, size, float(w), float(h), 1.0 / size, 1.0 / w if w > 0 else math.inf,
-                  1.0 / h if h > 0 else math.inf)
+        sample = (t, size, float(w), float(h))
         if self._off_its_line(track_id, sample):
             return None  # held out of the history: null rather than a wrong value
-        window.append(sample)
+        self._append(track_id, window, sample)
         window.drop_before(t - LONG_WINDOWS * p.window_s)
         if size < p.min_size_px:
             # a few pixels of blob jitter swamp its growth; its size still goes into the
@@ -278,7 +357,11 @@ class TimeToContact(Stage):
         # speed leaves unbiased and which halves the jitter. Which one follows the previous
         # frame's estimate, so that each frame needs one fit.
         samples = window.rows() if track_id in self._far else window.rows(since)
-        fit = robust_fit(samples[:, 0], samples[:, 1:4], samples[:, 4:])
+        fit = fit_from_sums(samples)
+        if fit is NEEDS_SAMPLES:
+            fit = robust_fit(samples[:, _T], samples[:, [_S, _W, _H]],
+                             samples[:, [_U, _UW, _UH]])
+        assert fit is None or isinstance(fit, ContactFit)
         if fit is not None and math.isfinite(fit.slope):
             self._lines[track_id] = (t, fit.intercept, fit.slope, fit.spread)
         if fit is not None and fit.ttc_s[0] is not None and (
@@ -299,7 +382,23 @@ class TimeToContact(Stage):
                 return None
         return round(ttc, 3)
 
-    def _off_its_line(self, track_id: int, sample: tuple[float, ...]) -> bool:
+    def _append(self, track_id: int, window: SampleWindow,
+                sample: tuple[float, float, float, float]) -> None:
+        """Add a sample (t, size, width, height) to a track's window, its times measured
+        from the track's origin: the first sample of the window, moved up to the oldest
+        sample kept once it is `_REBASE_WINDOWS` windows old."""
+        t = sample[0]
+        origin = self._origins.get(track_id) if len(window) else None
+        if origin is None:
+            origin = self._origins[track_id] = t
+        elif t - origin > _REBASE_WINDOWS * self.params.window_s:
+            origin = self._origins[track_id] = window.first_time()
+            rows = window.rows()
+            rows[:, _TREL] = rows[:, _T] - origin
+            rows[:, _TS] = rows[:, _TREL] * rows[:, _S]
+        window.append(sample_row(t, sample[1], sample[2], sample[3], origin))
+
+    def _off_its_line(self, track_id: int, sample: tuple[float, float, float, float]) -> bool:
         """Whether this frame's size is off the line the track's history fits (by more than
         `OUTLIER_SHARE`, or four times the fit's own spread), so it is kept out of the
         history: a blob that merged with a neighbour or is half hidden. Off-line samples
@@ -321,7 +420,7 @@ class TimeToContact(Stage):
         window = self._history[track_id]
         window.clear()
         for row in off[:-1]:
-            window.append(row)
+            self._append(track_id, window, row)
         off.clear()
         del self._lines[track_id]
         self._far.discard(track_id)
@@ -340,6 +439,7 @@ class TimeToContact(Stage):
             self._far.discard(track_id)
             self._lines.pop(track_id, None)
             self._off_line.pop(track_id, None)
+            self._origins.pop(track_id, None)
 
     def _distance(self, ctx: FrameContext, detection: Detection) -> float | None:
         calibration = self.setup.calibration
