@@ -49,36 +49,39 @@ class BoxKalman:
     def _size(self) -> float:
         return max(self.position[2], self.position[3], 1.0)
 
-    def predict(self, dt_s: float) -> None:
-        """Advance the state by `dt_s` seconds."""
+    def predict(self, dt_s: float) -> tuple[float, float, float, float]:
+        """Advance the state by `dt_s` seconds; the predicted (cx, cy, w, h)."""
         dt = 0.0 if dt_s < 0.0 else dt_s  # max(dt_s, 0.0), without the call
         position, rate, pp, pr, rr = self.position, self.rate, self.pp, self.pr, self.rr
         size = position[3] if position[3] > position[2] else position[2]
         size = 1.0 if size < 1.0 else size
         dt2, dt3, dt4 = dt**2, dt**3, dt**4
-        for i in range(4):
-            accel_var = (_ACCEL[i] * size) ** 2
+        for i, accel in enumerate(_ACCEL):
+            accel_var = (accel * size) ** 2
+            r = rr[i]
             position[i] += rate[i] * dt
-            pp[i] += dt * (2.0 * pr[i] + dt * rr[i]) + accel_var * dt4 / 4.0
-            pr[i] += dt * rr[i] + accel_var * dt3 / 2.0
-            rr[i] += accel_var * dt2
+            pp[i] += dt * (2.0 * pr[i] + dt * r) + accel_var * dt4 / 4.0
+            pr[i] += dt * r + accel_var * dt3 / 2.0
+            rr[i] = r + accel_var * dt2
         if position[2] < 1.0:
             position[2] = 1.0
         if position[3] < 1.0:
             position[3] = 1.0
+        return position[0], position[1], position[2], position[3]
 
     def update(self, box: tuple[float, float, float, float]) -> None:
         """Correct the state with a measured box (cx, cy, w, h)."""
         size = max(box[2], box[3], 1.0)
         position, rate, pp, pr, rr = self.position, self.rate, self.pp, self.pr, self.rr
-        for i in range(4):
-            s = pp[i] + (_NOISE[i] * size) ** 2
-            k_position, k_rate = pp[i] / s, pr[i] / s
-            innovation = float(box[i]) - position[i]
+        for i, noise in enumerate(_NOISE):
+            p, c = pp[i], pr[i]
+            s = p + (noise * size) ** 2
+            k_position, k_rate = p / s, c / s
+            innovation = box[i] - position[i]
             position[i] += k_position * innovation
             rate[i] += k_rate * innovation
-            rr[i] -= k_rate * pr[i]
-            pp[i], pr[i] = (1.0 - k_position) * pp[i], (1.0 - k_position) * pr[i]
+            rr[i] -= k_rate * c
+            pp[i], pr[i] = (1.0 - k_position) * p, (1.0 - k_position) * c
 
     def hold_size(self) -> None:
         """Take the width and height as constant for now (zero their rates): used when the

@@ -117,9 +117,8 @@ class Tracker:
         `frame_size`, width and height); one Match per box."""
         dt = 0.0 if self._time_s is None else time_s - self._time_s
         self._time_s = time_s
-        for track in self.tracks:
-            track.kalman.predict(dt)
-        by_box = self._associate(boxes, index, time_s, frame_size)
+        predicted = [track.kalman.predict(dt) for track in self.tracks]
+        by_box = self._associate(boxes, predicted, index, time_s, frame_size)
         survivors = []
         for track in self.tracks:
             if track.last_index == index or self._keeps(track, index, time_s):
@@ -141,25 +140,27 @@ class Tracker:
                                  track.kalman.velocity()))
         return matches
 
-    def _associate(self, boxes: list[Box], index: int, time_s: float,
+    def _associate(self, boxes: list[Box], predicted: list[Box], index: int, time_s: float,
                    frame_size: tuple[int, int]) -> dict[int, Track]:
         """Match confirmed tracks first, then tentative ones to the boxes left over, so a
-        spurious new track cannot take an established object's detection."""
+        spurious new track cannot take an established object's detection. `predicted` are
+        the tracks' predicted boxes, in the order of `self.tracks`."""
         s = self.settings
         by_box: dict[int, Track] = {}
-        confirmed = [t for t in self.tracks if t.track_id is not None]
-        tentative = [t for t in self.tracks if t.track_id is None]
-        for tracks in (confirmed, tentative):
-            if not tracks:
+        confirmed = [i for i, t in enumerate(self.tracks) if t.track_id is not None]
+        tentative = [i for i, t in enumerate(self.tracks) if t.track_id is None]
+        for group in (confirmed, tentative):
+            if not group:
                 continue
             free = ([bi for bi in range(len(boxes)) if bi not in by_box] if by_box
                     else list(range(len(boxes))))
-            predicted = [t.kalman.box() for t in tracks]
-            pairs = assign(predicted, [boxes[bi] for bi in free], s.min_iou,
+            tracks = [self.tracks[i] for i in group]
+            guesses = [predicted[i] for i in group]
+            pairs = assign(guesses, [boxes[bi] for bi in free], s.min_iou,
                            s.max_distance_diag)
             for ti, fi in pairs:
                 track, bi = tracks[ti], free[fi]
-                box, corrected = measurement(predicted[ti], boxes[bi], track.lengths,
+                box, corrected = measurement(guesses[ti], boxes[bi], track.lengths,
                                              frame_size, track.track_id is not None)
                 track.kalman.update(box)
                 if corrected:  # the size seen was not the object's: it did not change
