@@ -232,9 +232,10 @@ def fit_from_sums(rows: np.ndarray) -> ContactFit | object | None:
     1 - s (a + b t). Two small matrix products give all the sums the fit needs (products
     of the columns `_SUMMED`, and of consecutive rows), instead of a dozen numpy calls on
     the window. When the deviations' squares add up to less than `OUTLIER_SHARE` squared,
-    no sample can be an outlier and the sums are the fit. Otherwise, and when the
-    residuals are too small for their sums to keep precision (a sum a million times
-    larger than the result), it says so and the caller fits the samples themselves."""
+    no sample can be an outlier (otherwise each sample's deviation is checked) and the sums
+    are the fit. When some sample is an outlier, and when the residuals are too small for
+    their sums to keep precision (a sum a million times larger than the result), it says so
+    and the caller fits the samples themselves."""
     count = len(rows)
     if count < 3:
         return None
@@ -257,8 +258,13 @@ def fit_from_sums(rows: np.ndarray) -> ContactFit | object | None:
     a0 = origin_intercept
     deviation_squares = (n - 2 * a0 * g[0][5] - 2 * b * g[1][5] + a0 * a0 * g[5][5]
                          + 2 * a0 * b * g[5][6] + b * b * g[6][6])
-    if deviation_squares > OUTLIER_SHARE**2 * (1 - 1e-9) or deviation_squares < 1e-12 * n:
+    if deviation_squares < 1e-12 * n:
         return NEEDS_SAMPLES
+    if deviation_squares > OUTLIER_SHARE**2 * (1 - 1e-9):
+        # some sample might be beyond OUTLIER_SHARE: look at each, as robust_fit would
+        shares = np.abs(rows[:, _S] * (a0 + b * rows[:, _TREL]) - 1.0)
+        if float(shares.max()) > OUTLIER_SHARE:
+            return NEEDS_SAMPLES
     sum_u0_centred = g[2][2] - sum_u[0] * sum_u[0] / n
     squares = sum_u0_centred - b * (sum_tu[0] - sum_t * sum_u[0] / n)
     if squares < 1e-6 * sum_u0_centred:
