@@ -189,3 +189,70 @@ def test_the_sample_window_keeps_rows_in_order_through_growth_and_drops() -> Non
     assert window.rows()[:, 1].tolist() == [float(v) for v in range(7, 30)]
     window.clear()
     assert len(window) == 0 and window.rows(since=0.0).shape == (0, 2)
+
+
+def _hover_then_approach(start_s: float, frames: int = 1440) -> list[tuple[float, Any]]:
+    """`time_to_contact` on one track that hovers 40 s in front of an obstacle (its size
+    jittering by a pixel) and then flies at it at 1 m/s from 9 m; frame times from `start_s`.
+    (true ttc or None, estimate) per frame."""
+    from aerovis.stages.ttc import TimeToContact, TimeToContactParams
+
+    stage = TimeToContact(TimeToContactParams(), StageSetup(base_dir=Path.cwd()))
+    image = np.zeros((720, 1280, 3), np.uint8)
+    rng = np.random.default_rng(12)
+    hover = 1200
+    found = []
+    for i in range(frames):
+        t = start_s + i / 30
+        distance = 9.0 - max(i - hover, 0) / 30
+        size = FOCAL_PX * 0.3 / distance + rng.normal(0, 0.4)
+        ctx = FrameContext(frame=Frame("s", i, t, image), image=image)
+        side = round(size)
+        ctx.detections = [Detection("obstacle", (600, 300, side, side), (640.0, 340.0),
+                                    size * size, {"track_id": 1})]
+        stage.process(ctx)
+        found.append((distance if i > hover else None, ctx.detections[0].extra["ttc_s"]))
+    return found
+
+
+def test_a_long_track_gives_the_same_estimates_whatever_its_clock() -> None:
+    """Sums over a window lose precision when times are large: the window's times are kept
+    from an origin that follows the track, so a track followed for 50 s from the start of
+    a stream or ten hours into it gives the same estimates (and right ones)."""
+    early, late = _hover_then_approach(0.0), _hover_then_approach(36000.0)
+    assert [e is None for _, e in early] == [e is None for _, e in late]
+    assert all(math.isclose(a, b, rel_tol=1e-6) for (_, a), (_, b) in zip(early, late, strict=True)
+               if a is not None)
+    hovering = [e for true, e in early[:1200]]
+    assert sum(e is not None for e in hovering) < 0.02 * len(hovering)  # not approaching
+    approach = [(true, e) for true, e in early if true is not None and true <= 5.0]
+    estimated = [(true, e) for true, e in approach if e is not None]
+    assert len(estimated) > 0.8 * len(approach)
+    assert all(abs(e / true - 1) <= 0.15 for true, e in estimated)
+
+
+def test_the_fit_from_sums_is_the_fit_of_the_samples() -> None:
+    """Where the window's sums decide, they give what fitting the samples gives; with an
+    outlier in the window they leave it to the per-sample fit."""
+    from aerovis.stages.ttc import NEEDS_SAMPLES, fit_from_sums, robust_fit, sample_row
+    from aerovis.tracking.samples import SampleWindow
+
+    rng = np.random.default_rng(5)
+    for trial in range(20):
+        window = SampleWindow(10)
+        origin = 100.0 * trial
+        speed = rng.uniform(0.5, 2.0)
+        for i in range(rng.integers(10, 60)):
+            t = origin + i / 30
+            size = FOCAL_PX * 0.4 / (8.0 - speed * i / 30) + rng.normal(0, 0.3)
+            window.append(sample_row(t, size, size * 1.1 + rng.normal(0, 0.3), size, origin))
+        rows = window.rows()
+        fast = fit_from_sums(rows)
+        slow = robust_fit(rows[:, 0], rows[:, [8, 1, 2]], rows[:, [5, 6, 7]])
+        assert fast is not NEEDS_SAMPLES and fast is not None and slow is not None
+        assert fast.ttc_s == pytest.approx(slow.ttc_s, rel=1e-9)
+        assert (fast.slope_error, fast.spread) == pytest.approx(
+            (slow.slope_error, slow.spread), rel=1e-6)
+        rows[len(rows) // 2, 8] *= 1.3  # a merged blob: 30 % larger
+        rows[len(rows) // 2, 5] = 1 / rows[len(rows) // 2, 8]
+        assert fit_from_sums(rows) is NEEDS_SAMPLES
