@@ -14,8 +14,9 @@ same decision stages are a larger share of the frame time (the earlier measureme
 
 both aerovis runs through `run_detect` with JSON lines to /dev/null, after one warm-up run of
 each (the first use of `track` imports scipy.optimize, about 0.3 s once per process). Prints
-frames/s, the ratio of the full pipeline to detection only (goal: >= 0.9) and both against
-the bare loop.
+frames/s and CPU time a frame of the whole process, the ratio of the full pipeline to
+detection only (goal: >= 0.9), the extra CPU a frame the decision stages cost, and both
+runs against the bare loop.
 
 `--pipeline red-obstacle --clip samples/red-obstacle.mp4` measures the same for the default
 pipeline (one obstacle a frame) on the sample clip.
@@ -122,10 +123,13 @@ def in_process(spec: PipelineSpec) -> Callable[[Path], int]:
     return run
 
 
-def timed(work: Callable[[Path], int], path: Path) -> float:
-    started = time.perf_counter()
+def timed(work: Callable[[Path], int], path: Path) -> tuple[float, float]:
+    """Frames per second, and CPU seconds a frame of the whole process (every thread:
+    decoding, stage workers, the loop), which the machine's other load changes far less."""
+    started, cpu = time.perf_counter(), time.process_time()
     frames = work(path)
-    return frames / (time.perf_counter() - started)
+    return (frames / (time.perf_counter() - started),
+            (time.process_time() - cpu) / max(frames, 1))
 
 
 def main() -> None:
@@ -141,23 +145,31 @@ def main() -> None:
     runs = {"bare OpenCV loop": bare_loop, "detection only": in_process(detection),
             "with tracks and events": in_process(full)}
     rates: dict[str, list[float]] = {name: [] for name in runs}
+    cpus: dict[str, list[float]] = {name: [] for name in runs}
     # Warm-up: `track` imports scipy.optimize (about 0.3 s, once per process) on first use;
     # that is start-up, not throughput.
     for job in runs.values():
         job(path)
     for _ in range(args.rounds):
         for name, job in runs.items():
-            rates[name].append(timed(job, path))
+            rate, cpu = timed(job, path)
+            rates[name].append(rate)
+            cpus[name].append(cpu)
     medians = {name: statistics.median(r) for name, r in rates.items()}
+    cpu_ms = {name: 1e3 * statistics.median(c) for name, c in cpus.items()}
     what = "" if args.clip else f", {args.frames} frames 1280x720 H.264, 10 obstacles"
     print(f"clip: {path.name}{what}, pipeline {full.name}, {os.cpu_count()} cores, OpenCV "
           f"{cv2.__version__}, median of {args.rounds} rounds, {args.detection} detection "
           f"stages, load average {os.getloadavg()[0]:.1f}")
     for name, rate in medians.items():
-        print(f"  {name:<24} {rate:8.1f} frames/s")
+        print(f"  {name:<24} {rate:8.1f} frames/s, {cpu_ms[name]:6.2f} ms of CPU a frame")
     bare = medians["bare OpenCV loop"]
     print(f"  ratio with/without tracks and events: "
           f"{medians['with tracks and events'] / medians['detection only']:.2f} (goal >= 0.9)")
+    print(f"  CPU a frame of track, time_to_contact, steering, events and their output: "
+          f"{cpu_ms['with tracks and events'] - cpu_ms['detection only']:.2f} ms "
+          f"({cpu_ms['with tracks and events'] / cpu_ms['detection only']:.3f}x the CPU of "
+          f"detection only)")
     print(f"  ratio to the bare loop: detection only {medians['detection only'] / bare:.2f}, "
           f"with tracks and events {medians['with tracks and events'] / bare:.2f}")
 
