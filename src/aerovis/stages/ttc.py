@@ -11,8 +11,10 @@ now) / slope, without the half-window lag of a finite difference.
 The fit is robust: samples off the line by more than 8 % of the size (frames where the blob
 merged with a neighbour or was half hidden) are left out and the line fitted again, and the
 slope's standard error counts the residuals' autocorrelation (a small object grows in
-one-pixel steps). `ttc_s` is null, rather than wrong, while the window holds fewer than
-`min_samples` frames or spans less than half of `window_s`; when the object is not
+one-pixel steps). Each frame's fit comes from sums over the window's samples (two small
+matrix products) unless some sample may be an outlier; then from the samples. `ttc_s` is
+null, rather than wrong, while the window holds fewer than `min_samples` frames or spans
+less than half of `window_s`; when the object is not
 approaching, the slope's relative standard error is above `max_slope_error`, or tau exceeds
 `max_ttc_s`; when this frame's size is itself off the line (the merge or occlusion is
 happening now) or fewer than 70 % of the window's samples are on it. A size off the line the
@@ -150,9 +152,9 @@ def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray,
     in one-pixel steps, whose residuals are not independent, and the plain error would claim
     a precision the staircase does not have.
 
-    `inverse`, if given, is 1 / `sizes_px` (the stage keeps it with the samples). This runs
-    for every tracked object on every frame, so the common case (every sample near the line)
-    takes about a dozen numpy calls on the window, and the refit only happens when some
+    `inverse`, if given, is 1 / `sizes_px` (the stage keeps it with the samples). The stage
+    first fits from sums over its window (`fit_from_sums`, the same result) and calls this
+    only when some sample may be an outlier; here too the refit only happens when some
     sample is beyond `OUTLIER_SHARE`."""
     if len(times_s) < 3:
         return None
