@@ -11,8 +11,10 @@ now) / slope, without the half-window lag of a finite difference.
 The fit is robust: samples off the line by more than 8 % of the size (frames where the blob
 merged with a neighbour or was half hidden) are left out and the line fitted again, and the
 slope's standard error counts the residuals' autocorrelation (a small object grows in
-one-pixel steps). `ttc_s` is null, rather than wrong, while the window holds fewer than
-`min_samples` frames or spans less than half of `window_s`; when the object is not
+one-pixel steps). Each frame's fit comes from sums over the window's samples (two small
+matrix products) unless some sample may be an outlier; then from the samples. `ttc_s` is
+null, rather than wrong, while the window holds fewer than `min_samples` frames or spans
+less than half of `window_s`; when the object is not
 approaching, the slope's relative standard error is above `max_slope_error`, or tau exceeds
 `max_ttc_s`; when this frame's size is itself off the line (the merge or occlusion is
 happening now) or fewer than 70 % of the window's samples are on it. A size off the line the
@@ -76,7 +78,7 @@ def fit_time_to_contact(times_s: np.ndarray, sizes_px: np.ndarray,
     return fit.ttc_s[0]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class ContactFit:
     """1/size against time fitted over a window: the time to contact of each size column,
     the first column's relative slope error and whether its last sample fits the line."""
@@ -92,33 +94,54 @@ class ContactFit:
     spread: float = 0.0
 
 
-def _lines(t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
+#: Ones to sum a window by a dot product (cheaper than `ndarray.sum` on a few dozen values);
+#: grown when a longer window comes.
+_ones = np.ones(256)
+
+
+def _summer(count: int) -> np.ndarray:
+    global _ones
+    if count > len(_ones):
+        _ones = np.ones(2 * count)
+    return _ones[:count]
+
+
+def _lines(t: np.ndarray, u: np.ndarray) -> tuple[list[float], list[float], float] | None:
     """Least-squares lines u = a + b t, one per column of u: (a, b, sum of squared time
-    deviations), or None when the times do not spread."""
+    deviations), or None when the times do not spread. The per-column arithmetic is on
+    Python floats: for three columns that is cheaper than numpy's per-call overhead."""
     count = len(t)
-    sum_t = float(t.sum())
+    ones = _summer(count)
+    sum_t = float(ones @ t)
     sxx = float(t @ t) - sum_t * sum_t / count
     if sxx <= 0:
         return None
-    sum_u = u.sum(axis=0)
-    slope = (t @ u - sum_t * sum_u / count) / sxx
-    return (sum_u - slope * sum_t) / count, slope, sxx
+    sums = (ones @ u).tolist()
+    slopes = [(tu - sum_t * su / count) / sxx
+              for tu, su in zip((t @ u).tolist(), sums, strict=True)]
+    intercepts = [(su - b * sum_t) / count for su, b in zip(sums, slopes, strict=True)]
+    return intercepts, slopes, sxx
 
 
-def _inliers(sizes: np.ndarray, t: np.ndarray, intercept: float, slope: float,
-              among: np.ndarray | None) -> np.ndarray:
-    """Which samples are inliers: size within `OUTLIER_SHARE` of the line (or three robust
-    standard deviations of the samples `among`, when those jitter more)."""
-    share = np.abs(sizes * (intercept + slope * t) - 1.0)
-    limit = OUTLIER_SHARE
-    if float(share.max()) > limit:  # the spread matters only when something is beyond
-        pool = share if among is None else share[among]
-        middle = len(pool) // 2  # the median (upper for an even count), cheaply
-        limit = max(limit, 3.0 * 1.4826 * float(np.partition(pool, middle)[middle]))
-    return share <= limit
+def _outlier_limit(share: np.ndarray, among: np.ndarray | None) -> float:
+    """The share of the size beyond which a sample is an outlier: `OUTLIER_SHARE`, or three
+    robust standard deviations of the samples `among` (all: None), when those jitter more.
+    Called only when some sample is beyond `OUTLIER_SHARE`."""
+    pool = share if among is None else share[among]
+    middle = len(pool) // 2  # the median (upper for an even count), cheaply
+    return max(OUTLIER_SHARE, 3.0 * 1.4826 * float(np.partition(pool, middle)[middle]))
 
 
-def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
+def _off_line(u: np.ndarray, sizes: np.ndarray, t: np.ndarray, intercept: float,
+              slope: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each sample's residual from the line 1/size = intercept + slope t, and its relative
+    size deviation (the residual times the size; its magnitude is the outlier test's)."""
+    residuals = u - (intercept + slope * t)
+    return residuals, residuals * sizes
+
+
+def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray,
+               inverse: np.ndarray | None = None) -> ContactFit | None:
     """Fit 1/size against time for every column of `sizes_px` (n x k), the first column
     deciding which samples are outliers.
 
@@ -127,32 +150,48 @@ def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
     merged with a neighbour or was half hidden do not bend the line. The slope's standard
     error is inflated by the residuals' lag-one autocorrelation: a small object's size grows
     in one-pixel steps, whose residuals are not independent, and the plain error would claim
-    a precision the staircase does not have."""
+    a precision the staircase does not have.
+
+    `inverse`, if given, is 1 / `sizes_px` (the stage keeps it with the samples). The stage
+    first fits from sums over its window (`fit_from_sums`, the same result) and calls this
+    only when some sample may be an outlier; here too the refit only happens when some
+    sample is beyond `OUTLIER_SHARE`."""
     if len(times_s) < 3:
         return None
     t = times_s - times_s[-1]
-    u = 1.0 / sizes_px
+    u = 1.0 / sizes_px if inverse is None else inverse
     lines = _lines(t, u)
     if lines is None:
         return None
-    inliers = _inliers(sizes_px[:, 0], t, float(lines[0][0]), float(lines[1][0]), None)
-    kept: np.ndarray | None = None
-    if not inliers.all():  # fit again without the outliers, and check against that line
-        kept = inliers
-        if kept.sum() < 3:
-            return None
-        lines = _lines(t[kept], u[kept])
-        if lines is None:
-            return None
-        inliers = _inliers(sizes_px[:, 0], t, float(lines[0][0]), float(lines[1][0]), kept)
+    sizes, u_size = sizes_px[:, 0], u[:, 0]
+    residuals, deviations = _off_line(u_size, sizes, t, lines[0][0], lines[1][0])
+    last_inlier, inlier_share = True, 1.0
+    deviation_squares = float(deviations @ deviations)
+    # No sample can be beyond OUTLIER_SHARE when the squares of all of them add up to less:
+    # the usual frame, decided without looking at each sample.
+    share = np.abs(deviations) if deviation_squares > OUTLIER_SHARE**2 else None
+    if share is not None and float(share.max()) > OUTLIER_SHARE:
+        inliers = share <= _outlier_limit(share, None)
+        if not inliers.all():  # fit again without the outliers, and check against that line
+            kept = inliers
+            if kept.sum() < 3:
+                return None
+            lines = _lines(t[kept], u[kept])
+            if lines is None:
+                return None
+            residuals, deviations = _off_line(u_size, sizes, t, lines[0][0], lines[1][0])
+            share = np.abs(deviations)
+            limit = OUTLIER_SHARE
+            if float(share.max()) > limit:
+                limit = _outlier_limit(share, kept)
+            inliers = share <= limit
+            last_inlier, inlier_share = bool(inliers[-1]), float(inliers.mean())
+            residuals, deviations = residuals[kept], deviations[kept]
+            deviation_squares = float(deviations @ deviations)
     intercept, slope, sxx = lines
-    a, b = float(intercept[0]), float(slope[0])
-    last_inlier, inlier_share = bool(inliers[-1]), float(inliers.mean())
-    residuals = u[:, 0] - (a + b * t) if kept is None else (u[:, 0] - (a + b * t))[kept]
+    a, b = intercept[0], slope[0]
     dof = len(residuals) - 2
-    sizes_kept = sizes_px[:, 0] if kept is None else sizes_px[kept, 0]
-    deviations = residuals * sizes_kept
-    spread = math.sqrt(float(deviations @ deviations) / len(deviations))
+    spread = math.sqrt(deviation_squares / len(deviations))
     if dof <= 0 or b >= 0:
         return ContactFit([None] * u.shape[1], math.inf, last_inlier, inlier_share, a, b, spread)
     squares = float(residuals @ residuals)
@@ -162,8 +201,93 @@ def robust_fit(times_s: np.ndarray, sizes_px: np.ndarray) -> ContactFit | None:
         variance *= (1.0 + lag) / (1.0 - lag)
     slope_error = math.sqrt(variance / sxx) / -b
     ttc = [a_k / -b_k if b_k < 0 and a_k > 0 else None
-           for a_k, b_k in zip(intercept.tolist(), slope.tolist(), strict=True)]
+           for a_k, b_k in zip(intercept, slope, strict=True)]
     return ContactFit(ttc, slope_error, last_inlier, inlier_share, a, b, spread)
+
+
+#: Columns of a track's sample rows: the time; the box's width and height; then the
+#: columns the window's sums are taken over (`_SUMMED`): a one, the time since the track's
+#: origin t', 1/size, 1/width, 1/height, the size s and t' s.
+_T, _W, _H, _ONE, _TREL, _U, _UW, _UH, _S, _TS = range(10)
+_SUMMED = slice(_ONE, _TS + 1)
+#: A track's origin moves up to its oldest sample once t' passes this many windows, which
+#: keeps the sums' cancellation small on a track followed for hours.
+_REBASE_WINDOWS = 4 * LONG_WINDOWS
+#: What `fit_from_sums` returns when the sums cannot decide and the samples must be looked at.
+NEEDS_SAMPLES = object()
+
+
+def sample_row(t: float, size: float, width: float, height: float, origin: float
+               ) -> tuple[float, ...]:
+    """A sample's row in a track's window (see `_T` ...): what the fit needs, computed once."""
+    since = t - origin
+    return (t, width, height, 1.0, since, 1.0 / size, 1.0 / width if width > 0 else math.inf,
+            1.0 / height if height > 0 else math.inf, size, since * size)
+
+
+def fit_from_sums(rows: np.ndarray) -> ContactFit | object | None:
+    """`robust_fit` of a window of sample rows from sums over it, when every sample is on
+    the line; else `NEEDS_SAMPLES`.
+
+    Every quantity of the fit is a sum over the samples: the lines' slopes and intercepts,
+    the residuals' squares and lag-one products, the squares of the size deviations
+    1 - s (a + b t). Two small matrix products give all the sums the fit needs (products
+    of the columns `_SUMMED`, and of consecutive rows), instead of a dozen numpy calls on
+    the window. When the deviations' squares add up to less than `OUTLIER_SHARE` squared,
+    no sample can be an outlier (otherwise each sample's deviation is checked) and the sums
+    are the fit. When some sample is an outlier, and when the residuals are too small for
+    their sums to keep precision (a sum a million times larger than the result), it says so
+    and the caller fits the samples themselves."""
+    count = len(rows)
+    if count < 3:
+        return None
+    summed = rows[:, _SUMMED]
+    g = (summed.T @ summed).tolist()
+    n, sum_t, sum_tt = g[0][0], g[0][1], g[1][1]
+    sum_u, sum_tu = g[0][2:5], g[1][2:5]
+    if not math.isfinite(sum_u[0] + sum_u[1] + sum_u[2]):
+        return NEEDS_SAMPLES  # a zero width or height
+    last = float(rows[-1, _TREL])
+    if float(rows[0, _TREL]) == last:
+        return None  # the times do not spread
+    mean_t = sum_t / n
+    sxx = sum_tt - sum_t * mean_t
+    slopes = [(tu - sum_t * su / n) / sxx for tu, su in zip(sum_tu, sum_u, strict=True)]
+    # intercepts at the last sample, as robust_fit has them
+    intercepts = [su / n + b * (last - mean_t) for su, b in zip(sum_u, slopes, strict=True)]
+    b = slopes[0]
+    origin_intercept = sum_u[0] / n - b * mean_t  # at t' = 0
+    a0 = origin_intercept
+    deviation_squares = (n - 2 * a0 * g[0][5] - 2 * b * g[1][5] + a0 * a0 * g[5][5]
+                         + 2 * a0 * b * g[5][6] + b * b * g[6][6])
+    if deviation_squares < 1e-12 * n:
+        return NEEDS_SAMPLES
+    if deviation_squares > OUTLIER_SHARE**2 * (1 - 1e-9):
+        # some sample might be beyond OUTLIER_SHARE: look at each, as robust_fit would
+        shares = np.abs(rows[:, _S] * (a0 + b * rows[:, _TREL]) - 1.0)
+        if float(shares.max()) > OUTLIER_SHARE:
+            return NEEDS_SAMPLES
+    sum_u0_centred = g[2][2] - sum_u[0] * sum_u[0] / n
+    squares = sum_u0_centred - b * (sum_tu[0] - sum_t * sum_u[0] / n)
+    if squares < 1e-6 * sum_u0_centred:
+        return NEEDS_SAMPLES
+    a = intercepts[0]
+    spread = math.sqrt(deviation_squares / count)
+    dof = count - 2
+    if dof <= 0 or b >= 0:
+        return ContactFit([None] * 3, math.inf, True, 1.0, a, b, spread)
+    variance = squares / dof
+    if count > 3:
+        lagged = (rows[:-1, _ONE:_U + 1].T @ rows[1:, _ONE:_U + 1]).tolist()
+        lag_sum = (lagged[2][2] - a0 * (lagged[2][0] + lagged[0][2])
+                   - b * (lagged[2][1] + lagged[1][2]) + a0 * a0 * lagged[0][0]
+                   + a0 * b * (lagged[1][0] + lagged[0][1]) + b * b * lagged[1][1])
+        lag = min(max(lag_sum / squares, 0.0), 0.9)
+        variance *= (1.0 + lag) / (1.0 - lag)
+    slope_error = math.sqrt(variance / sxx) / -b
+    ttc = [a_k / -b_k if b_k < 0 and a_k > 0 else None
+           for a_k, b_k in zip(intercepts, slopes, strict=True)]
+    return ContactFit(ttc, slope_error, True, 1.0, a, b, spread)
 
 
 @register
@@ -192,6 +316,8 @@ class TimeToContact(Stage):
         self._lines: dict[int, tuple[float, float, float, float]] = {}
         #: Each track's recent samples off its line, in a row (a merge, an occlusion).
         self._off_line: dict[int, list[tuple[float, float, float, float]]] = {}
+        #: Each track's time origin of its window's t' column.
+        self._origins: dict[int, float] = {}
 
     def process(self, ctx: FrameContext) -> None:
         p: TimeToContactParams = self.params
@@ -215,7 +341,7 @@ class TimeToContact(Stage):
             return None
         window = self._history.get(track_id)
         if window is None:
-            window = self._history[track_id] = SampleWindow(4)
+            window = self._history[track_id] = SampleWindow(_TS + 1)
         self._last_seen[track_id] = t
         if self._clipped(detection, frame_size):
             window.clear()  # a box cut by the frame edge grows as it enters: not an approach
@@ -226,20 +352,24 @@ class TimeToContact(Stage):
         sample = (t, size, float(w), float(h))
         if self._off_its_line(track_id, sample):
             return None  # held out of the history: null rather than a wrong value
-        window.append(sample)
+        self._append(track_id, window, sample)
         window.drop_before(t - LONG_WINDOWS * p.window_s)
         if size < p.min_size_px:
             # a few pixels of blob jitter swamp its growth; its size still goes into the
             # history, the baseline of the estimates once it is larger
             return None
-        recent = window.rows(since=t - p.window_s)
-        if len(recent) < p.min_samples or t - recent[0, 0] < p.window_s / 2:
+        since = t - p.window_s
+        if window.count(since) < p.min_samples or t - window.first_time(since) < p.window_s / 2:
             return None
         # Far from contact the object grows slowly: fit the longer history, which a constant
         # speed leaves unbiased and which halves the jitter. Which one follows the previous
         # frame's estimate, so that each frame needs one fit.
-        samples = window.rows() if track_id in self._far else recent
-        fit = robust_fit(samples[:, 0], samples[:, 1:])
+        samples = window.rows() if track_id in self._far else window.rows(since)
+        fit = fit_from_sums(samples)
+        if fit is NEEDS_SAMPLES:
+            fit = robust_fit(samples[:, _T], samples[:, [_S, _W, _H]],
+                             samples[:, [_U, _UW, _UH]])
+        assert fit is None or isinstance(fit, ContactFit)
         if fit is not None and math.isfinite(fit.slope):
             self._lines[track_id] = (t, fit.intercept, fit.slope, fit.spread)
         if fit is not None and fit.ttc_s[0] is not None and (
@@ -259,6 +389,22 @@ class TimeToContact(Stage):
             if along is None or not ttc / AXIS_AGREEMENT <= along <= ttc * AXIS_AGREEMENT:
                 return None
         return round(ttc, 3)
+
+    def _append(self, track_id: int, window: SampleWindow,
+                sample: tuple[float, float, float, float]) -> None:
+        """Add a sample (t, size, width, height) to a track's window, its times measured
+        from the track's origin: the first sample of the window, moved up to the oldest
+        sample kept once it is `_REBASE_WINDOWS` windows old."""
+        t = sample[0]
+        origin = self._origins.get(track_id) if len(window) else None
+        if origin is None:
+            origin = self._origins[track_id] = t
+        elif t - origin > _REBASE_WINDOWS * self.params.window_s:
+            origin = self._origins[track_id] = window.first_time()
+            rows = window.rows()
+            rows[:, _TREL] = rows[:, _T] - origin
+            rows[:, _TS] = rows[:, _TREL] * rows[:, _S]
+        window.append(sample_row(t, sample[1], sample[2], sample[3], origin))
 
     def _off_its_line(self, track_id: int, sample: tuple[float, float, float, float]) -> bool:
         """Whether this frame's size is off the line the track's history fits (by more than
@@ -282,7 +428,7 @@ class TimeToContact(Stage):
         window = self._history[track_id]
         window.clear()
         for row in off[:-1]:
-            window.append(row)
+            self._append(track_id, window, row)
         off.clear()
         del self._lines[track_id]
         self._far.discard(track_id)
@@ -301,6 +447,7 @@ class TimeToContact(Stage):
             self._far.discard(track_id)
             self._lines.pop(track_id, None)
             self._off_line.pop(track_id, None)
+            self._origins.pop(track_id, None)
 
     def _distance(self, ctx: FrameContext, detection: Detection) -> float | None:
         calibration = self.setup.calibration

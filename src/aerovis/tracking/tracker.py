@@ -54,7 +54,7 @@ class Track:
         return self.track_id is not None
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Match:
     """What the tracker says about one detection of the frame."""
 
@@ -90,10 +90,10 @@ def measurement(predicted: Box, detected: Box, lengths: list[float],
             corrected = True
             continue
         off_low, off_high = abs(low_d - low_p), abs(high_d - high_p)
-        one_sided = min(off_low, off_high) <= ONE_SIDED * max(off_low, off_high)
-        if (at_low or not confirmed or not one_sided
+        if (at_low or not confirmed
+                or not min(off_low, off_high) <= ONE_SIDED * max(off_low, off_high)
                 or abs(off_low - off_high) <= EDGE_TOLERANCE * length_p + 2.5):
-            lengths[axis] = length_d
+            lengths[axis] = length_d  # seen whole (or no one edge to trust)
             continue
         half = lengths[axis] / 2
         centre[axis] = low_d + half if off_low <= off_high else high_d - half
@@ -117,9 +117,8 @@ class Tracker:
         `frame_size`, width and height); one Match per box."""
         dt = 0.0 if self._time_s is None else time_s - self._time_s
         self._time_s = time_s
-        for track in self.tracks:
-            track.kalman.predict(dt)
-        by_box = self._associate(boxes, index, time_s, frame_size)
+        predicted = [track.kalman.predict(dt) for track in self.tracks]
+        by_box = self._associate(boxes, predicted, index, time_s, frame_size)
         survivors = []
         for track in self.tracks:
             if track.last_index == index or self._keeps(track, index, time_s):
@@ -141,21 +140,28 @@ class Tracker:
                                  track.kalman.velocity()))
         return matches
 
-    def _associate(self, boxes: list[Box], index: int, time_s: float,
+    def _associate(self, boxes: list[Box], predicted: list[Box], index: int, time_s: float,
                    frame_size: tuple[int, int]) -> dict[int, Track]:
         """Match confirmed tracks first, then tentative ones to the boxes left over, so a
-        spurious new track cannot take an established object's detection."""
+        spurious new track cannot take an established object's detection. `predicted` are
+        the tracks' predicted boxes, in the order of `self.tracks`."""
         s = self.settings
         by_box: dict[int, Track] = {}
-        for confirmed in (True, False):
-            tracks = [t for t in self.tracks if t.confirmed == confirmed]
-            free = [bi for bi in range(len(boxes)) if bi not in by_box]
-            pairs = assign([t.kalman.box() for t in tracks], [boxes[bi] for bi in free],
-                           s.min_iou, s.max_distance_diag)
+        confirmed = [i for i, t in enumerate(self.tracks) if t.track_id is not None]
+        tentative = [i for i, t in enumerate(self.tracks) if t.track_id is None]
+        for group in (confirmed, tentative):
+            if not group:
+                continue
+            free = ([bi for bi in range(len(boxes)) if bi not in by_box] if by_box
+                    else list(range(len(boxes))))
+            tracks = [self.tracks[i] for i in group]
+            guesses = [predicted[i] for i in group]
+            pairs = assign(guesses, [boxes[bi] for bi in free], s.min_iou,
+                           s.max_distance_diag)
             for ti, fi in pairs:
                 track, bi = tracks[ti], free[fi]
-                box, corrected = measurement(track.kalman.box(), boxes[bi], track.lengths,
-                                             frame_size, track.confirmed)
+                box, corrected = measurement(guesses[ti], boxes[bi], track.lengths,
+                                             frame_size, track.track_id is not None)
                 track.kalman.update(box)
                 if corrected:  # the size seen was not the object's: it did not change
                     track.kalman.hold_size()
