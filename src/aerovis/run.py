@@ -1,7 +1,8 @@
 """The detect loop: sources through a pipeline into sinks, one record per frame.
 
-Decoding runs a few frames ahead on a reader thread, and the pipeline's concurrent leading
-stages of a file's upcoming frames on worker threads (one per core); records keep frame order.
+A file's upcoming frames are decoded and run through the pipeline's concurrent leading stages
+on worker threads (one per core); without such stages a reader thread decodes a few frames
+ahead. Records keep frame order.
 A source that breaks mid-way (a truncated video) ends with a warning and the next source goes
 on, and the run reports it.
 A live stream that goes quiet ends the same way: UDP carries no end of stream, so a sender
@@ -92,12 +93,16 @@ def run_detect(
             # A live source has its own reader thread and hand-over policy; reading ahead
             # here too would only add stale frames.
             source.should_stop = stop_requested  # type: ignore[attr-defined]
-        reader: Prefetcher[Any] | Iterator[Any] = (
-            iter(source) if live else Prefetcher(source, depth=prefetch_depth)
+        # With stage workers, the workers decode too (each the frame it runs stages on);
+        # otherwise a reader thread decodes ahead of this one.
+        use_workers = not live and threads > 0 and runner.concurrent_stages > 0
+        reader: Prefetcher[Any] | Iterator[Any] | None = (
+            None if use_workers else iter(source) if live
+            else Prefetcher(source, depth=prefetch_depth)
         )
-        workers = (StageWorkers(runner, reader, threads)
-                   if not live and threads > 0 and runner.concurrent_stages else None)
-        contexts = iter(workers) if workers else (runner.begin(frame) for frame in reader)
+        workers = StageWorkers(runner, source, threads) if use_workers else None
+        contexts = (iter(workers) if workers is not None
+                    else (runner.begin(frame) for frame in reader))  # type: ignore[union-attr]
         frames_before = stats.frames
         try:
             for ctx in contexts:
@@ -127,7 +132,8 @@ def run_detect(
         finally:
             if workers is not None:
                 workers.close()
-            reader.close()  # type: ignore[union-attr]
+            if reader is not None:
+                reader.close()  # type: ignore[union-attr]
             _report_stream_losses(source, warn)
         if stats.frames == frames_before and not live and not stop_requested():
             _warn_nothing_selected(source, warn)
