@@ -12,12 +12,15 @@ Issue 11's benchmark items (a) and (e), on one 1280x720 H.264 clip (rendered onc
 then the peak resident memory (VmHWM) of the `aerovis detect` command for each pipeline on
 the clip and on the clip given four times (flat: frames stream through).
 
-    python benchmarks/one_process.py [--frames 600] [--rounds 3] [--only a,e,memory]
+    python benchmarks/one_process.py [--frames 600] [--rounds 3] [--only a,e,memory] [--threads]
 
-Besides frames/s each run prints its CPU time a frame (all threads): on a machine shared
-with other work the frames/s of threaded runs depend on how much of the second core is free,
-the CPU a frame much less. `benchmarks/batch.py` (items b to d) can import `item_a`,
-`item_e` and `peak_memory` from here.
+Each aerovis pipeline runs three ways: as shipped (the stage workers decode their frames
+too), with a reader thread decoding ahead of the workers (how aerovis ran before), and with
+every stage on the loop's thread. Besides frames/s each run prints its CPU time a frame (all
+threads): on a machine shared with other work the frames/s of threaded runs depend on how
+much of the second core is free, the CPU a frame much less. `--threads` adds one more pass of
+every run with the CPU a frame of each thread (`thread_cpu.py`). `benchmarks/batch.py` (items
+b to d) can import `item_a`, `item_e` and `peak_memory` from here.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -38,13 +41,18 @@ import cv2
 import numpy as np
 
 from aerovis.allocator import keep_freed_buffers
+from aerovis.frame import Frame
 from aerovis.pipeline.loader import load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import resolve_pipeline
 from aerovis.run import run_detect
 from aerovis.sinks.jsonl import JsonlSink
 from aerovis.sources.base import FrameSelection
+from aerovis.sources.prefetch import Prefetcher
 from aerovis.sources.video import VideoSource
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from thread_cpu import ThreadCpu, available
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "benchmarks" / "out"
@@ -99,14 +107,37 @@ def seed001_loop(path: Path) -> int:
         count += 1
 
 
-def pipeline_runner(pipeline: str, stage_threads: int | None = None) -> Callable[[Path], int]:
+class ReadAhead:
+    """A video source decoded on a reader thread a few frames ahead of whoever iterates it:
+    given to `run_detect`, the stage workers take decoded frames from that thread, as they
+    did before they decoded their frames themselves."""
+
+    def __init__(self, source: VideoSource) -> None:
+        self.source = source
+        self.name = source.name
+
+    def expected_frames(self) -> int | None:
+        return self.source.expected_frames()
+
+    def __iter__(self) -> Iterator[Frame]:
+        reader = Prefetcher(self.source, depth=4)
+        try:
+            yield from reader
+        finally:
+            reader.close()
+
+
+def pipeline_runner(pipeline: str, stage_threads: int | None = None,
+                    read_ahead: bool = False) -> Callable[[Path], int]:
     """A run of a shipped pipeline through `run_detect`, JSON lines to /dev/null;
-    `stage_threads` 0 runs every stage on the loop's thread (as before the stage workers)."""
+    `stage_threads` 0 runs every stage on the loop's thread (as before the stage workers);
+    `read_ahead` puts a reader thread between the decoder and the workers."""
 
     def run(path: Path) -> int:
         runner = PipelineRunner(load_pipeline_file(resolve_pipeline(pipeline)))
+        source = VideoSource(path, FrameSelection())
         with open(os.devnull, "w") as devnull:
-            stats = run_detect(runner, [VideoSource(path, FrameSelection())],
+            stats = run_detect(runner, [ReadAhead(source) if read_ahead else source],
                                [JsonlSink(devnull)], stage_threads=stage_threads)
         return stats.frames
 
@@ -153,6 +184,21 @@ def ratio_per_round(rates: dict[str, Rates], top: str, bottom: str) -> float:
                                                    strict=True))
 
 
+def report_threads(path: Path, runs: dict[str, Callable[[Path], int]]) -> None:
+    """One more pass of every run, with the CPU a frame of each thread group."""
+    if not available():
+        print("  (per-thread CPU needs Linux's /proc; skipped)")
+        return
+    print("  CPU a frame per thread, one more pass of each run "
+          f"(load average {os.getloadavg()[0]:.1f}):")
+    for name, work in runs.items():
+        frames, groups = ThreadCpu().measure(lambda work=work: work(path))
+        parts = ", ".join(f"{group} {seconds / frames * 1000:.2f} ms"
+                          for group, seconds in sorted(groups.items(), key=lambda g: -g[1]))
+        total = sum(groups.values()) / frames * 1000
+        print(f"    {name.strip():<34} {total:5.2f} ms: {parts}")
+
+
 def report_ratios(rates: dict[str, Rates], goal: float) -> float:
     """Print each aerovis run's ratio to the reference (the first run); return the first's."""
     reference, *runs = list(rates)
@@ -163,28 +209,38 @@ def report_ratios(rates: dict[str, Rates], goal: float) -> float:
     return ratio_of_medians(rates, runs[0], reference)
 
 
-def item_a(path: Path, rounds: int) -> float:
+def aerovis_runs(pipeline: str) -> dict[str, Callable[[Path], int]]:
+    """The three ways one pipeline is run: as shipped, with a reader thread ahead of the
+    workers (before), every stage on the loop's thread (before the workers)."""
+    return {f"aerovis {pipeline}": pipeline_runner(pipeline),
+            "  same, reader thread ahead": pipeline_runner(pipeline, read_ahead=True),
+            "  same, stages on one thread": pipeline_runner(pipeline, 0)}
+
+
+def item_a(path: Path, rounds: int, threads: bool = False) -> float:
     """(a) red-obstacle-paper over decode only; prints the runs, returns the ratio."""
-    rates = compare(path, rounds, {
-        "decode only (FFmpeg threads)": decode_only,
-        "aerovis red-obstacle-paper": pipeline_runner("red-obstacle-paper"),
-        "  same, stages on one thread": pipeline_runner("red-obstacle-paper", 0)})
+    runs = {"decode only (FFmpeg threads)": decode_only, **aerovis_runs("red-obstacle-paper")}
+    rates = compare(path, rounds, runs)
     print("(a) one process over decoding alone")
     for name, rate in rates.items():
         print(rate.line(name))
-    return report_ratios(rates, GOAL_A)
+    ratio = report_ratios(rates, GOAL_A)
+    if threads:
+        report_threads(path, runs)
+    return ratio
 
 
-def item_e(path: Path, rounds: int) -> float:
+def item_e(path: Path, rounds: int, threads: bool = False) -> float:
     """(e) entry-points-paper over the bare seed-001 loop; prints the runs, returns the ratio."""
-    rates = compare(path, rounds, {
-        "bare OpenCV loop (seed 001)": seed001_loop,
-        "aerovis entry-points-paper": pipeline_runner("entry-points-paper"),
-        "  same, stages on one thread": pipeline_runner("entry-points-paper", 0)})
+    runs = {"bare OpenCV loop (seed 001)": seed001_loop, **aerovis_runs("entry-points-paper")}
+    rates = compare(path, rounds, runs)
     print("(e) entry-points-paper over a bare loop of seed 001's algorithm")
     for name, rate in rates.items():
         print(rate.line(name))
-    return report_ratios(rates, GOAL_E)
+    ratio = report_ratios(rates, GOAL_E)
+    if threads:
+        report_threads(path, runs)
+    return ratio
 
 
 # Runs the CLI and reports the process's own peak resident memory (VmHWM belongs to the new
@@ -229,6 +285,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--only", default="a,e,memory",
                         help="comma-separated items to run: a, e, memory")
+    parser.add_argument("--threads", action="store_true",
+                        help="one more pass of every run with the CPU a frame of each thread")
     args = parser.parse_args(argv)
     wanted = {item.strip() for item in args.only.split(",")}
     unknown = wanted - {"a", "e", "memory"}
@@ -241,9 +299,9 @@ def main(argv: list[str] | None = None) -> None:
           f"OpenCV {cv2.__version__}, median of {args.rounds} rounds, "
           f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
     if "a" in wanted:
-        item_a(path, args.rounds)
+        item_a(path, args.rounds, args.threads)
     if "e" in wanted:
-        item_e(path, args.rounds)
+        item_e(path, args.rounds, args.threads)
     if "memory" in wanted:
         peak_memory(path)
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")

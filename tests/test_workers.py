@@ -186,3 +186,53 @@ def test_peak_memory_does_not_grow_with_the_number_of_frames(tmp_path: Path) -> 
     once = peak_mib(tmp_path, CLIP)
     six_times = peak_mib(tmp_path, *[CLIP] * 6)
     assert six_times < once + 16, (once, six_times)
+
+
+class ThreadNoting:
+    """A source of blank frames that notes which thread decoded each and whether it was
+    closed (its decoder released)."""
+
+    name = "noted.mp4"
+
+    def __init__(self, count: int) -> None:
+        self.count = count
+        self.threads: list[str] = []
+        self.closed = False
+
+    def expected_frames(self) -> int | None:
+        return self.count
+
+    def __iter__(self) -> Iterator[Frame]:
+        image = np.zeros((8, 8, 3), np.uint8)
+        try:
+            for index in range(self.count):
+                self.threads.append(threading.current_thread().name)
+                yield Frame(self.name, index, index / 30, image)
+        finally:
+            self.closed = True
+
+
+def test_the_workers_decode_their_frames_and_release_the_source() -> None:
+    """With workers, each frame is read on the worker that runs its stages (no reader
+    thread); without, on the reader thread. Either way the source is closed at the end."""
+    runner = PipelineRunner(load_pipeline_file(resolve_pipeline("red-obstacle-paper")))
+    with_workers, alone = ThreadNoting(40), ThreadNoting(40)
+    run_detect(runner, [with_workers], [Collect()], stage_threads=2)
+    run_detect(runner, [alone], [Collect()], stage_threads=0)
+    assert len(with_workers.threads) == 40
+    assert all(name.startswith("aerovis-stages") for name in with_workers.threads)
+    assert set(alone.threads) == {"aerovis-reader"}
+    assert with_workers.closed and alone.closed
+
+
+def test_a_run_stopped_early_closes_the_source_it_was_decoding() -> None:
+    """Ctrl-C after a few frames: the records so far, the frames in flight dropped, and the
+    source closed on the way out (a video's decoder released)."""
+    runner = PipelineRunner(load_pipeline_file(resolve_pipeline("red-obstacle-paper")))
+    source, sink = ThreadNoting(10_000), Collect()
+    stats = run_detect(runner, [source], [sink], stage_threads=2,
+                       stop_requested=lambda: len(sink.records) >= 5)
+    assert stats.interrupted and len(sink.records) == 5
+    assert [r["frame"] for r in sink.records] == list(range(5))
+    assert source.closed
+    assert len(source.threads) <= 5 + 2 * 2  # read ahead by at most the frames in flight
