@@ -71,6 +71,6 @@ def profile_table(timings: list[StageTiming], frames: int, wall_seconds: float) 
         f"{(busy * 1000 / frames if frames else 0):>10.3f}"
     )
     lines.append(f"wall {wall_seconds:.2f} s for {frames} frames ({rate:.1f} frames/s, decode "
-                 "overlapped on the reader thread, concurrent stages on worker threads: their "
-                 "times add up to more than the wall)")
+                 "and concurrent stages overlapped on other threads: their times add up to more "
+                 "than the wall)")
     return "\n".join(lines)

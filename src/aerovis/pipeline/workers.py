@@ -5,9 +5,12 @@ decoder is sequential) and runs the stages on it straight away, on the same thre
 while the decoded picture is still in that core's cache; the detect loop finishes the frames
 in order (the remaining stages, the record, the sinks). On two cores one worker decodes while
 the other runs stages, and OpenCV releases the GIL in both. There is no reader thread between
-the decoder and the stages: one hand-over a frame instead of two, and no frame crosses to
-another core before its first stage (`benchmarks/one_process.py`: about 0.5 ms of CPU a
-720p frame less than a reader thread feeding the workers). At most `ahead` frames are in
+the decoder and the stages: two busy threads on two cores rather than three, one hand-over a
+frame instead of two, and no frame crosses to another core before its first stage
+(`benchmarks/one_process.py`: 0.1-0.4 ms of CPU a 720p frame less than a reader thread feeding
+the workers for `entry-points-paper`, the same within the noise for `red-obstacle-paper`).
+A source iterated this way moves from thread to thread, one frame at a time, never two
+threads at once (a generator may be resumed on any thread). At most `ahead` frames are in
 flight, so memory stays at a few frames whatever the input's length. The contexts come out in
 the order the frames came in, so the output is the same as without workers.
 """

@@ -27,9 +27,10 @@ def is_video_path(path: Path) -> bool:
     return path.suffix.lower() in VIDEO_SUFFIXES
 
 
-#: FFmpeg's decoder threads. aerovis decodes on a reader thread of its own beside the stages;
-#: one decoder thread there beats FFmpeg's frame threading, which fights the stages for the
-#: same cores (benchmarks/detect_throughput.py: about 390 against 290 frames/s on 2 cores).
+#: FFmpeg's decoder threads. aerovis decodes on its stage workers (or a reader thread) beside
+#: the stages; one decoder thread there beats FFmpeg's frame threading, which fights the stages
+#: for the same cores (benchmarks/detect_throughput.py: about 390 against 290 frames/s on 2
+#: cores).
 DECODER_THREADS = 1
 
 
