@@ -1,6 +1,7 @@
 """The built-in stages; importing this package registers them all."""
 
 from aerovis.stages import (
+    chroma,
     circle,
     classify,
     color,
@@ -27,7 +28,7 @@ from aerovis.stages import (
 from aerovis.stages.base import REGISTRY, FrameContext, Stage
 
 __all__ = [
-    "REGISTRY", "FrameContext", "Stage", "circle", "classify", "color", "contours", "detect",
+    "REGISTRY", "FrameContext", "Stage", "chroma", "circle", "classify", "color", "contours", "detect",
     "edges", "emit", "events", "filters", "frames", "hysteresis", "intensity", "light",
     "metric", "morphology", "panes", "polygon", "shape", "steering", "track", "ttc", "undistort",
 ]

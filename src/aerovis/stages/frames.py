@@ -58,6 +58,12 @@ class FrameEdgesParams(Params):
         0.35, gt=0, le=1,
         description="no point of the frame's run is farther than this x the contrast from it",
     )
+    min_inner_frame_sides: int | None = Field(
+        3, ge=2, le=4,
+        description="a region that shows a frame just inside this many of its sides already "
+        "holds its frame (a mask that found frame and glass together): its sides move only "
+        "to their own edges (null: always search outward)",
+    )
 
 
 def trimmed(blob: Blob, p: FrameEdgesParams) -> Blob | None:
@@ -263,6 +269,18 @@ class FrameEdges(Stage):
     reads = ("contours", "image")
     writes = ("contours",)
 
+    def _holds_frame(self, image: np.ndarray, sides: list[tuple[np.ndarray, np.ndarray,
+                                                                   np.ndarray]],
+                     offsets: np.ndarray) -> bool:
+        """Whether a frame shows just inside enough of the region's sides (a flat run from
+        the edge inward, then the glass): the region already reaches its outer frame."""
+        p: FrameEdgesParams = self.params
+        if p.min_inner_frame_sides is None:
+            return False
+        inner = [frame_step(*side_profile(image, start, end, -outward, offsets), p, _WALL_PX)
+                 for start, end, outward in sides]
+        return sum(step is not None for step in consistent(inner)) >= p.min_inner_frame_sides
+
     def _outer(self, image: np.ndarray, blob: Blob) -> Blob:
         p: FrameEdgesParams = self.params
         quad = quad_of(blob)
@@ -271,16 +289,20 @@ class FrameEdges(Stage):
         reach = int(np.ceil(p.max_frame_fraction * shorter + p.min_frame_px))
         # From 2: the pixel just outside the outline blends glass and frame.
         offsets = np.arange(2, reach + _WALL_PX, dtype=np.float32)
-        sides, steps = [], []
+        directions = []
         for i in range(4):
             start, end = quad[i], quad[(i + 1) % 4]
             direction = (end - start) / max(float(np.hypot(*(end - start))), 1e-6)
             outward = np.array([direction[1], -direction[0]], np.float32)
             if outward @ ((start + end) / 2 - centre) < 0:
                 outward = -outward
+            directions.append((start, end, outward))
+        holds = self._holds_frame(image, directions, offsets)
+        sides, steps = [], []
+        for start, end, outward in directions:
             profile, texture = side_profile(image, start, end, outward, offsets)
             sides.append((start, end, outward, profile))
-            step = frame_step(profile, texture, p, _WALL_PX)
+            step = None if holds else frame_step(profile, texture, p, _WALL_PX)
             steps.append(None if step is None else float(offsets[0]) + step)
         steps = consistent(steps)
         found = [step for step in steps if step is not None]
