@@ -17,6 +17,9 @@ stages:
       # around it (local); a dark brick does not stand out from the bricks around it.
       dark: {percentile: 25, factor: 0.6, weak_factor: 0.85, local: {}}
       bright: {percentile: 95, offset: 0, factor: 1.1, weak_factor: 1.04}
+  # Glass reflecting sky is as bright as red brick in gray but lacks its colour: pixels far
+  # from the wall's own chromaticity join the mask (nothing changes on a grey wall).
+  - wall_colour_mask: {max_wall_share: 0.5, min_wall_chroma: 0.03, open_px: 7}
   - morphology: {op: close, kernel_px: 7, shape: rect, iterations: 1}
   - morphology: {op: open, kernel_px: 5, shape: rect, iterations: 1}
   - contours: {retrieval: external, min_area_px: 800}

@@ -28,7 +28,7 @@ from aerovis.stages import (
 from aerovis.stages.base import REGISTRY, FrameContext, Stage
 
 __all__ = [
-    "REGISTRY", "FrameContext", "Stage", "chroma", "circle", "classify", "color", "contours", "detect",
-    "edges", "emit", "events", "filters", "frames", "hysteresis", "intensity", "light",
+    "REGISTRY", "FrameContext", "Stage", "chroma", "circle", "classify", "color", "contours",
+    "detect", "edges", "emit", "events", "filters", "frames", "hysteresis", "intensity", "light",
     "metric", "morphology", "panes", "polygon", "shape", "steering", "track", "ttc", "undistort",
 ]

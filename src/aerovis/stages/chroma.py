@@ -10,11 +10,10 @@ wall dominates, and marks the pixels whose chromaticity reaches less than `max_w
 the way from neutral towards the wall's. The test is linear in the pixel's colour, so it does
 not depend on the exposure. Thin neutral lines (mortar joints) are opened away.
 
-A wall with little colour of its own (plaster, concrete, a cast that neutralises it) offers
-no such cue: below `min_wall_chroma` the stage leaves the mask as it is. So does a smooth
-wall when `min_wall_texture` is set: the cue is meant for brick, whose bricks and joints
-vary by many levels where paint varies by one or two, and on a plain wall the dark and
-bright masks already find the glass.
+A wall with little colour of its own (grey plaster, concrete, a cast that neutralises it)
+offers no such cue: below `min_wall_chroma` the stage leaves the mask as it is. On a painted
+wall with a tint (cream, yellow, or any wall under a colour cast) the same test adds hazy
+glass and white or grey frames that the dark and bright masks missed.
 """
 
 from __future__ import annotations
@@ -40,11 +39,6 @@ class WallColourMaskParams(Params):
         0.03, ge=0, le=1,
         description="the wall's chromaticity lies at least this far from neutral (distance of "
         "B, G, R over their sum), or the stage changes nothing",
-    )
-    min_wall_texture: float | None = Field(
-        None, ge=0, le=255,
-        description="the wall's gray levels vary by at least this (median absolute deviation "
-        "of a 3x3 Laplacian-free difference), or the stage changes nothing (null: any wall)",
     )
     open_px: int = Field(
         7, ge=1, le=99,
@@ -78,13 +72,6 @@ def off_colour(image: np.ndarray, wall: np.ndarray, share: float) -> np.ndarray:
     return cv2.threshold(value, 0.0, 255, cv2.THRESH_BINARY_INV)[1].astype(np.uint8)
 
 
-def texture_levels(gray: np.ndarray) -> float:
-    """How much the wall's gray level varies from pixel to pixel: the median absolute
-    difference between neighbours two pixels apart, on a quarter-resolution sample."""
-    sample = gray[::2, ::2].astype(np.int16)
-    return float(np.median(np.abs(sample[:, 1:] - sample[:, :-1])))
-
-
 @register
 class WallColourMask(Stage):
     name = "wall_colour_mask"
@@ -108,13 +95,10 @@ class WallColourMask(Stage):
         if float(np.linalg.norm(wall - NEUTRAL)) < p.min_wall_chroma:
             ctx.mask = empty
             return
-        if p.min_wall_texture is not None:
-            gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-            if texture_levels(gray) < p.min_wall_texture:
-                ctx.mask = empty
-                return
         found = off_colour(image, wall, p.max_wall_share)
         if p.open_px > 1:
             kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (p.open_px, p.open_px))
-            found = cv2.morphologyEx(found, cv2.MORPH_OPEN, kernel)
+            # Outside the picture counts as wall: a joint along its edge is opened away too.
+            found = cv2.morphologyEx(found, cv2.MORPH_OPEN, kernel,
+                                     borderType=cv2.BORDER_CONSTANT, borderValue=0)
         ctx.mask = found if previous is None else cv2.bitwise_or(previous, found)

@@ -85,7 +85,8 @@ def gap_between(a: Box, b: Box, min_overlap: float) -> tuple[str, int, int, int,
 def gap_is_flat(image: np.ndarray, gap: tuple[str, int, int, int, int], limit: float) -> bool:
     """Whether the gap is one colour, as a bar is: across it (each position's median along
     it stays within `limit` of the middle one: not frame, wall and frame again) and along it
-    (the median distance from those medians is within a quarter of `limit`: not brick)."""
+    (the median distance from those medians is within a quarter of `limit`, and nearly every
+    position's colour is within `limit` of the gap's: not brick)."""
     axis, start, end, low, high = gap
     inner = slice(start + 1, end - 1)  # the panes' anti-aliased edges are not the bar
     along = slice(low + (high - low) // 5, high - (high - low) // 5)
@@ -98,7 +99,14 @@ def gap_is_flat(image: np.ndarray, gap: tuple[str, int, int, int, int], limit: f
     if float(np.linalg.norm(profile - middle, axis=1).max()) > limit:
         return False
     texture = np.median(np.linalg.norm(strip - profile[None], axis=2))
-    return float(texture) <= limit / 4
+    if float(texture) > limit / 4:
+        return False
+    # Nor crossed by a few short breaks along it (the head joints of a course of bricks
+    # between two windows): each position's colour across the gap stays within `limit`
+    # of the gap's median colour almost everywhere.
+    across = np.median(strip, axis=1)
+    breaks = np.linalg.norm(across - np.median(across, axis=0), axis=1)
+    return float(np.percentile(breaks, 95)) <= limit
 
 
 def wall_colour(image: np.ndarray, box: Box) -> np.ndarray:
