@@ -27,7 +27,7 @@ stages:
   # its outline then grows from the glass to the outer edge of its frame where the frame is
   # not already in the mask.
   - merge_panes: {min_area_px: 1500}
-  - frame_edges
+  - frame_edges: {max_texture_ratio: 1.0}
   - polygon: {epsilon_fraction: 0.02, hull: false}
   - classify:
       rules:

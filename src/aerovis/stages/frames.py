@@ -32,6 +32,8 @@ _WALL_PX = 8
 _ACROSS = np.arange(-3, 4, dtype=np.float32)
 #: A frame's edge goes from its colour to the wall's within this many pixels either side.
 _EDGE_PX = 2
+#: A side's own edge is found in this many stretches along it, for its slope.
+_EDGE_SEGMENTS = 4
 
 
 class FrameEdgesParams(Params):
@@ -57,6 +59,11 @@ class FrameEdgesParams(Params):
     max_spread: float = Field(
         0.35, gt=0, le=1,
         description="no point of the frame's run is farther than this x the contrast from it",
+    )
+    max_texture_ratio: float = Field(
+        2.0, gt=0, le=10,
+        description="a frame varies along its side at most this x as much as the wall beyond "
+        "it (or by min_contrast_levels): a course of bricks is not a frame",
     )
     min_inner_frame_sides: int | None = Field(
         3, ge=2, le=4,
@@ -186,7 +193,7 @@ def frame_step(profile: np.ndarray, texture: np.ndarray, p: FrameEdgesParams,
     beyond = texture[k + 1 + _EDGE_PX:k + 5 + _EDGE_PX]
     allowed = p.max_spread * contrast
     if beyond.size:
-        allowed = min(allowed, 2.0 * float(np.median(beyond)))
+        allowed = min(allowed, p.max_texture_ratio * float(np.median(beyond)))
     if float(np.median(texture[run])) > max(p.min_contrast_levels, allowed):
         return None
     after = np.median(profile[k:k + 1 + _EDGE_PX], axis=0)
@@ -235,29 +242,65 @@ def consistent(steps: list[float | None]) -> list[float | None]:
 def edge_offset(across: np.ndarray, min_contrast: float) -> float:
     """Where a profile read at _ACROSS offsets crosses halfway from the region's colour (its
     first two samples) to the outside's (its last two), as an offset; 0 without contrast."""
+    found = edge_crossing(across, min_contrast)
+    return 0.0 if found is None else found
+
+
+def edge_crossing(across: np.ndarray, min_contrast: float) -> float | None:
+    """`edge_offset`, or None where there is no contrast or no crossing."""
     inside, outside = across[:2].mean(axis=0), across[-2:].mean(axis=0)
     contrast = float(np.linalg.norm(outside - inside))
     if contrast < min_contrast:
-        return 0.0
+        return None
     share = (across - inside) @ (outside - inside) / contrast**2
     for i in range(1, len(share)):
         if share[i - 1] < 0.5 <= share[i]:
             fraction = (0.5 - share[i - 1]) / (share[i] - share[i - 1])
             return float(_ACROSS[i - 1] + fraction * (_ACROSS[i] - _ACROSS[i - 1]))
-    return 0.0
+    return None
 
 
-def grown_quad(quad: np.ndarray, shifts: list[float]) -> np.ndarray:
-    """The quad with each side i (corner i to i+1) moved outward by shifts[i] pixels."""
+def edge_line(image: np.ndarray, start: np.ndarray, end: np.ndarray, outward: np.ndarray,
+              min_contrast: float) -> tuple[float, float]:
+    """The region's own edge along a side as outward offsets at its start and its end: the
+    edge is found in each of _EDGE_SEGMENTS stretches of the side and a line fitted through
+    them, so a side a mask left square to the picture takes the slope of the picture's edge
+    (a turned wall's window is a trapezoid, and its wall's yaw is read from that slope).
+    With fewer stretches found, or a fit that strays, one offset for the whole side."""
+    whole = edge_offset(side_profile(image, start, end, outward, _ACROSS)[0], min_contrast)
+    places, offsets = [], []
+    for k in range(_EDGE_SEGMENTS):
+        t0, t1 = 0.1 + 0.8 * k / _EDGE_SEGMENTS, 0.1 + 0.8 * (k + 1) / _EDGE_SEGMENTS
+        a, b = start + t0 * (end - start), start + t1 * (end - start)
+        # side_profile reads the middle 70 % of what it is given: widen to cover t0..t1.
+        a, b = a - 0.22 * (b - a), b + 0.22 * (b - a)
+        found = edge_crossing(side_profile(image, a, b, outward, _ACROSS)[0], min_contrast)
+        if found is not None:
+            places.append((t0 + t1) / 2)
+            offsets.append(found)
+    if len(places) < _EDGE_SEGMENTS - 1:
+        return whole, whole
+    slope, level = np.polyfit(places, offsets, 1)
+    residual = np.abs(np.polyval((slope, level), places) - np.array(offsets))
+    if float(residual.max()) > 1.0:
+        return whole, whole
+    return float(level), float(level + slope)
+
+
+def grown_quad(quad: np.ndarray, shifts: list[float | tuple[float, float]]) -> np.ndarray:
+    """The quad with each side i (corner i to i+1) moved outward by shifts[i] pixels, or by
+    shifts[i][0] at its start and shifts[i][1] at its end."""
     centre = quad.mean(axis=0)
     lines = []
     for i, shift in enumerate(shifts):
+        at_start, at_end = shift if isinstance(shift, tuple) else (shift, shift)
         start, end = quad[i], quad[(i + 1) % 4]
         direction = (end - start) / np.hypot(*(end - start))
         normal = np.array([direction[1], -direction[0]], np.float32)
         if normal @ ((start + end) / 2 - centre) < 0:
             normal = -normal
-        lines.append((start + shift * normal, direction))
+        first, last = start + at_start * normal, end + at_end * normal
+        lines.append((first, (last - first).astype(np.float32)))
     return meeting_points(lines, quad)
 
 
@@ -306,7 +349,7 @@ class FrameEdges(Stage):
             steps.append(None if step is None else float(offsets[0]) + step)
         steps = consistent(steps)
         found = [step for step in steps if step is not None]
-        shifts = []
+        shifts: list[float | tuple[float, float]] = []
         for (start, end, outward, profile), step in zip(sides, steps, strict=True):
             if step is None and found:
                 # The other sides show the frame's width: look for a fainter edge near it
@@ -317,10 +360,10 @@ class FrameEdges(Stage):
             if step is None:
                 # No frame beyond: the region's own edge, to a fraction of a pixel (a contour
                 # runs through the centres of its edge pixels, inside the edge).
-                across, _ = side_profile(image, start, end, outward, _ACROSS)
-                step = edge_offset(across, p.min_contrast_levels)
+                shifts.append(edge_line(image, start, end, outward, p.min_contrast_levels))
+                continue
             shifts.append(step)
-        if not any(shifts):
+        if not any(s != 0 and s != (0.0, 0.0) for s in shifts):
             return blob
         grown = blob_from_contour(grown_quad(quad, shifts).reshape(-1, 1, 2))
         grown.label, grown.extra = blob.label, blob.extra
