@@ -202,6 +202,8 @@ BAD_PARAMS = [
     ("wall_colour_mask: {open_px: 0}", "open_px"),
     ("wall_colour_mask: {combine: and}", "combine"),
     ("wall_colour_mask: {min_wall_chroma: -0.1}", "min_wall_chroma"),
+    ("wall_colour_mask: {min_area_px: -5}", "min_area_px"),
+    ("frame_edges: {max_texture_ratio: 0}", "max_texture_ratio"),
     ("wall_colour_mask: {share: 0.5}", "unknown key 'share'"),
     ("frame_edges: {min_inner_frame_sides: 1}", "min_inner_frame_sides"),
 ]

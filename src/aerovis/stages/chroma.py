@@ -45,15 +45,20 @@ class WallColourMaskParams(Params):
         description="opening of the off-colour pixels, px: removes lines thinner than this "
         "(mortar joints, anti-aliased edges)",
     )
+    min_area_px: int = Field(
+        200, ge=0,
+        description="off-colour regions smaller than this after the opening are dropped, px^2 "
+        "(the crossings of joints a colour cast or JPEG's coarse colour widened)",
+    )
     combine: Literal["or", "replace"] = Field(
         "or", description="or: add to the mask of the stages before; replace: the mask is this"
     )
 
 
 def wall_chromaticity(image: np.ndarray) -> np.ndarray:
-    """Median chromaticity (B, G, R over their sum) of a quarter-resolution sample: the
+    """Median chromaticity (B, G, R over their sum) of every eighth pixel each way: the
     wall's, where the wall covers most of the frame."""
-    sample = image[::4, ::4].reshape(-1, 3).astype(np.float32)
+    sample = image[::8, ::8].reshape(-1, 3).astype(np.float32)
     total = sample.sum(axis=1, keepdims=True)
     lit = total[:, 0] > 0
     return np.median(sample[lit] / total[lit], axis=0)
@@ -70,6 +75,14 @@ def off_colour(image: np.ndarray, wall: np.ndarray, share: float) -> np.ndarray:
     form = (weights - k).reshape(1, 3).astype(np.float32)
     value = cv2.transform(image.astype(np.float32), form)
     return cv2.threshold(value, 0.0, 255, cv2.THRESH_BINARY_INV)[1].astype(np.uint8)
+
+
+def without_small(mask: np.ndarray, min_area_px: int) -> np.ndarray:
+    """The mask without its connected regions of fewer than `min_area_px` pixels."""
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    keep = (stats[:, cv2.CC_STAT_AREA] >= min_area_px).astype(np.uint8) * 255
+    keep[0] = 0
+    return keep[labels]
 
 
 @register
@@ -101,4 +114,6 @@ class WallColourMask(Stage):
             # Outside the picture counts as wall: a joint along its edge is opened away too.
             found = cv2.morphologyEx(found, cv2.MORPH_OPEN, kernel,
                                      borderType=cv2.BORDER_CONSTANT, borderValue=0)
+        if p.min_area_px > 0:
+            found = without_small(found, p.min_area_px)
         ctx.mask = found if previous is None else cv2.bitwise_or(previous, found)
