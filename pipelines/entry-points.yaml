@@ -25,9 +25,11 @@ stages:
   - contours: {retrieval: external, min_area_px: 800}
   # Panes split by bars the mask missed become one window (small panes are kept until then);
   # its outline then grows from the glass to the outer edge of its frame where the frame is
-  # not already in the mask.
+  # not already in the mask. A region that took only part of its frame (the darker lower
+  # half) is filled to its hull; one that holds its frame is not grown beyond it, and a
+  # course of bricks rougher than the wall beyond is no frame.
   - merge_panes: {min_area_px: 1500}
-  - frame_edges: {max_texture_ratio: 1.0}
+  - frame_edges: {max_texture_ratio: 1.0, min_hull_fill: 0.85}
   - polygon: {epsilon_fraction: 0.02, hull: false}
   - classify:
       rules:

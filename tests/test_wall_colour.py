@@ -15,6 +15,7 @@ import pytest
 from aerovis.frame import Frame
 from aerovis.stages.base import FrameContext, StageSetup
 from aerovis.stages.chroma import WallColourMask, WallColourMaskParams
+from aerovis.stages.classify import rectangularity
 from aerovis.stages.contours import Contours, ContoursParams
 from aerovis.stages.frames import FrameEdges, FrameEdgesParams
 from aerovis.stages.intensity import IntensityMask, IntensityMaskParams
@@ -197,6 +198,33 @@ def test_two_windows_one_course_apart_stay_two() -> None:
     assert sorted(b.bbox[1] for b in ctx.contours) == pytest.approx([52, 236], abs=2)
 
 
+def test_glass_with_half_its_frame_is_filled_to_a_rectangle() -> None:
+    """A brown frame shaded darker towards the bottom: the dark mask took the glass and the
+    frame's lower half, a notched region that would pass for a hole. Filled to its hull's
+    rectangle it is a window as wide as its frame. (Its top stays at the glass: the three
+    other sides show the frame inside, so the region counts as holding its frame.)"""
+    image = brick_wall(np.random.default_rng(8))
+    x, y, w, h = BOX
+    frame_px = 14
+    image[y:y + h, x:x + w] = (40, 56, 84)
+    image[y + frame_px:y + h - frame_px, x + frame_px:x + w - frame_px] = (44, 39, 35)
+    picture = to_picture(image)
+    mask = np.zeros(picture.shape[:2], np.uint8)
+    mask[y + frame_px:y + h - frame_px, x + frame_px:x + w - frame_px] = 255
+    mask[y + h // 2:y + h, x:x + w] = 255  # and the lower half of the frame
+    regions = {}
+    for fill in (0.85, None):
+        ctx = FrameContext(frame=Frame("t", 0, None, picture), image=picture, mask=mask)
+        Contours(ContoursParams(min_area_px=200), SETUP).process(ctx)
+        FrameEdges(FrameEdgesParams(min_hull_fill=fill, max_texture_ratio=1.0),
+                   SETUP).process(ctx)
+        (regions[fill],) = ctx.contours
+    filled = regions[0.85]
+    assert rectangularity(filled) > 0.97
+    assert np.allclose(filled.bbox, (x, y + frame_px, w, h - frame_px), atol=1), filled.bbox
+    assert rectangularity(regions[None]) < 0.95  # left notched
+
+
 BAD_PARAMS = [
     ("wall_colour_mask: {max_wall_share: 1.5}", "max_wall_share"),
     ("wall_colour_mask: {open_px: 0}", "open_px"),
@@ -204,6 +232,7 @@ BAD_PARAMS = [
     ("wall_colour_mask: {min_wall_chroma: -0.1}", "min_wall_chroma"),
     ("wall_colour_mask: {min_area_px: -5}", "min_area_px"),
     ("frame_edges: {max_texture_ratio: 0}", "max_texture_ratio"),
+    ("frame_edges: {min_hull_fill: 1.5}", "min_hull_fill"),
     ("wall_colour_mask: {share: 0.5}", "unknown key 'share'"),
     ("frame_edges: {min_inner_frame_sides: 1}", "min_inner_frame_sides"),
 ]

@@ -65,6 +65,12 @@ class FrameEdgesParams(Params):
         description="a frame varies along its side at most this x as much as the wall beyond "
         "it (or by min_contrast_levels): a course of bricks is not a frame",
     )
+    min_hull_fill: float | None = Field(
+        None, gt=0, le=1,
+        description="a region that is not rectangular but fills at least this share of a "
+        "rectangular convex hull (glass with part of its frame) is taken as that hull "
+        "(null: never)",
+    )
     min_inner_frame_sides: int | None = Field(
         3, ge=2, le=4,
         description="a region that shows a frame just inside this many of its sides already "
@@ -96,6 +102,24 @@ def trimmed(blob: Blob, p: FrameEdgesParams) -> Blob | None:
         return None
     candidate.label, candidate.extra = blob.label, blob.extra
     return candidate
+
+
+def filled(blob: Blob, p: FrameEdgesParams) -> Blob | None:
+    """The convex hull of a region that fills most of it, when that hull is rectangular:
+    glass with the part of its frame a threshold took (the frame's lower half, shaded
+    darker), whose notches would make it a hole. None otherwise."""
+    assert p.min_hull_fill is not None
+    hull = blob_from_contour(cv2.convexHull(blob.points))
+    if hull.area_px <= 0 or blob.area_px < p.min_hull_fill * hull.area_px:
+        return None
+    if rectangularity(hull) < p.min_rectangularity:
+        return None
+    # Its minimum-area rectangle: the hull's own corners cut across the notches, and the
+    # sides that are left at the glass then find their frame beyond.
+    box = cv2.boxPoints(cv2.minAreaRect(hull.points)).astype(np.float32)
+    rectangle = blob_from_contour(box.reshape(-1, 1, 2))
+    rectangle.label, rectangle.extra = blob.label, blob.extra
+    return rectangle
 
 
 def quad_of(blob: Blob) -> np.ndarray:
@@ -376,6 +400,8 @@ class FrameEdges(Stage):
         for blob in ctx.contours:
             if rectangularity(blob) < p.min_rectangularity:
                 blob = trimmed(blob, p) or blob
+            if rectangularity(blob) < p.min_rectangularity and p.min_hull_fill is not None:
+                blob = filled(blob, p) or blob
             if rectangularity(blob) >= p.min_rectangularity:
                 blob = self._outer(image, blob)
             regions.append(blob)
