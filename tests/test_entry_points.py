@@ -139,3 +139,16 @@ def test_the_walls_yaw_is_estimated_on_every_shipped_facade(cli) -> None:
         yaws = {d["wall_yaw_deg"] for d in result.records[0]["detections"]}
         assert len(yaws) == 1, row["file"]
         assert yaws.pop() == pytest.approx(row["yaw_deg"], abs=1.5), row["file"]
+
+
+def test_every_window_on_the_shipped_brick_walls_is_found_whole() -> None:
+    """Brick walls, field conditions included (a blue cast, dark, heavy JPEG): glass whose
+    upper panes reflect as much light as the brick is found by its colour, so each window is
+    one detection the size of its frame (the blue-cast wall's three-pane window was missed
+    before `wall_colour_mask`)."""
+    brick = [r for r in FACADES if r["wall"] == "brick" or r["file"].endswith("1m.jpg")]
+    score = entry_points.evaluate("entry-points", brick)
+    assert score["recall_pct"] == 100.0, score
+    assert score["classification_pct"] == 100.0, score
+    assert score["area_error_windows_pct"] <= 2.0, score
+    assert score["false_on_bare_walls"] == 0, score
