@@ -151,6 +151,16 @@ def test_a_grey_wall_is_left_alone() -> None:
     assert np.array_equal(ctx.mask, before)
 
 
+@pytest.mark.parametrize("picture", [np.zeros((48, 64, 3), np.uint8),
+                                     np.full((48, 64), 120, np.uint8)])
+def test_a_black_or_grayscale_frame_changes_nothing(picture: np.ndarray) -> None:
+    before = np.zeros(picture.shape[:2], np.uint8)
+    before[4:8, 4:8] = 255
+    ctx = FrameContext(frame=Frame("t", 0, None, picture), image=picture, mask=before.copy())
+    WallColourMask(WallColourMaskParams(), SETUP).process(ctx)
+    assert np.array_equal(ctx.mask, before)
+
+
 def test_or_adds_to_the_mask_before() -> None:
     image = brick_wall(np.random.default_rng(5))
     bright_window(image, BOX)

@@ -61,6 +61,8 @@ def wall_chromaticity(image: np.ndarray) -> np.ndarray:
     sample = image[::8, ::8].reshape(-1, 3).astype(np.float32)
     total = sample.sum(axis=1, keepdims=True)
     lit = total[:, 0] > 0
+    if not lit.any():
+        return NEUTRAL.copy()  # a black frame has no colour to go by
     return np.median(sample[lit] / total[lit], axis=0)
 
 
@@ -104,6 +106,9 @@ class WallColourMask(Stage):
         image = ctx.image
         previous = ctx.mask if p.combine == "or" else None
         empty = np.zeros(image.shape[:2], np.uint8) if previous is None else previous
+        if image.ndim != 3:
+            ctx.mask = empty  # a grayscale source has no colour to tell glass by
+            return
         wall = wall_chromaticity(image)
         if float(np.linalg.norm(wall - NEUTRAL)) < p.min_wall_chroma:
             ctx.mask = empty
