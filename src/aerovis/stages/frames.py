@@ -10,8 +10,12 @@ steps to the wall's colour. The side moves to that step, found to a fraction of 
 Steps must be found on two sides and agree in width; a side lit to within a few levels of
 the wall then takes a fainter step near that width. A side without a frame (the region
 already holds it, or there is none) moves only to its own edge, also to a fraction of a
-pixel. Regions a little short of rectangular are first opened to cut off what leaked into
-them, a dark brick touching a dark frame.
+pixel, and as a line fitted through four stretches of it, so a side keeps the picture's
+slope. Regions a little short of rectangular are first opened to cut off what leaked into
+them, a dark brick touching a dark frame; with `min_hull_fill`, glass that took only part of
+its frame is filled to its hull's rectangle. A region that shows a frame just inside three
+of its sides already holds its frame (a colour mask took frame and glass together) and is
+not grown: beyond it is wall, whose courses of bricks would pass for a frame.
 """
 
 from __future__ import annotations
@@ -68,8 +72,8 @@ class FrameEdgesParams(Params):
     min_hull_fill: float | None = Field(
         None, gt=0, le=1,
         description="a region that is not rectangular but fills at least this share of a "
-        "rectangular convex hull (glass with part of its frame) is taken as that hull "
-        "(null: never)",
+        "rectangular convex hull (glass with part of its frame) is taken as that hull's "
+        "minimum-area rectangle (null: never)",
     )
     min_inner_frame_sides: int | None = Field(
         3, ge=2, le=4,
@@ -105,9 +109,10 @@ def trimmed(blob: Blob, p: FrameEdgesParams) -> Blob | None:
 
 
 def filled(blob: Blob, p: FrameEdgesParams) -> Blob | None:
-    """The convex hull of a region that fills most of it, when that hull is rectangular:
-    glass with the part of its frame a threshold took (the frame's lower half, shaded
-    darker), whose notches would make it a hole. None otherwise."""
+    """The minimum-area rectangle of a region's convex hull, when the region fills most of
+    that hull and the hull is rectangular: glass with the part of its frame a threshold took
+    (the frame's lower half, shaded darker), whose notches would make it a hole. None
+    otherwise."""
     assert p.min_hull_fill is not None
     hull = blob_from_contour(cv2.convexHull(blob.points))
     if hull.area_px <= 0 or blob.area_px < p.min_hull_fill * hull.area_px:
