@@ -175,8 +175,7 @@ def batch_run(paths: list[Path], jobs: int, chunk_frames: int | None = None,
               ) -> tuple[float, list[float]]:
     """Seconds of one batch run into a fresh folder, and each input's worker peak RSS; the
     CPU seconds it took (this process and its workers) go to `CPU_SPENT`."""
-    settings = RunSettings.of(PIPELINE, opencv_threads=max(1, (os.cpu_count() or 1)
-                                                                   // jobs))
+    settings = RunSettings.of(PIPELINE)
     with tempfile.TemporaryDirectory() as folder:
         request = BatchRequest(out_dir=Path(folder), inputs=[str(p) for p in paths],
                                settings=settings, jobs=jobs, chunk_frames=chunk_frames)

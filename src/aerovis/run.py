@@ -77,7 +77,8 @@ def run_detect(
     `fail` reports a source that broke off (the run goes on with the next and ends with exit
     3); unlike `warn` it must not be silenced by `-q`. `stage_threads` worker threads run the
     pipeline's concurrent leading stages of a file source's upcoming frames (None: one per
-    core; 0: every stage on this thread)."""
+    core; 0: every stage on this thread). A file's frames are decoded `prefetch_depth`
+    ahead on a reader thread (0: inline on this thread, as a one-core batch worker does)."""
     fail = fail or warn
     threads = default_threads() if stage_threads is None else stage_threads
     picture_sinks = frame_sink_flags(sinks)
@@ -93,7 +94,8 @@ def run_detect(
             # here too would only add stale frames.
             source.should_stop = stop_requested  # type: ignore[attr-defined]
         reader: Prefetcher[Any] | Iterator[Any] = (
-            iter(source) if live else Prefetcher(source, depth=prefetch_depth)
+            iter(source) if live or prefetch_depth <= 0
+            else Prefetcher(source, depth=prefetch_depth)
         )
         workers = (StageWorkers(runner, reader, threads)
                    if not live and threads > 0 and runner.concurrent_stages else None)

@@ -78,15 +78,17 @@ class PieceSource(VideoSource):
     mark of the range's last frame (None for the last piece, or when the video ended
     sooner)."""
 
-    def __init__(self, path: Path, piece: Piece, name: str) -> None:
-        super().__init__(path, piece.selection, name=name)
+    def __init__(self, path: Path, piece: Piece, name: str,
+                 decoder_threads: int | None = None) -> None:
+        super().__init__(path, piece.selection, name=name, decoder_threads=decoder_threads)
         self.piece = piece
         self.head: FrameMark | None = None
         self.tail: FrameMark | None = None
 
     def __iter__(self) -> Iterator[Frame]:
-        capture = cv2.VideoCapture(
-            str(self.path), cv2.CAP_FFMPEG, [cv2.CAP_PROP_N_THREADS, DECODER_THREADS])
+        threads = DECODER_THREADS if self.decoder_threads is None else self.decoder_threads
+        capture = cv2.VideoCapture(str(self.path), cv2.CAP_FFMPEG,
+                                   [cv2.CAP_PROP_N_THREADS, threads])
         if not capture.isOpened():
             capture.release()
             raise InputError(f"{self.name}: cannot be opened as a video",

@@ -339,7 +339,9 @@ class BatchDriver:
             status=status, size=state.size, mtime=state.mtime,  # type: ignore[arg-type]
             frames=sum(o.frames for o in outcomes),
             detections=sum(o.detections for o in outcomes),
-            seconds=round(sum(o.seconds for o in outcomes), 3), error=error,
+            seconds=round(sum(o.seconds for o in outcomes), 3),
+            cpu_seconds=round(sum(o.cpu_seconds for o in outcomes), 3) if outcomes else None,
+            error=error,
             output_bytes=output_bytes, chunks=max(1, len(state.tasks)),
             settings=self.request.settings.fingerprint(),
             worker_peak_rss_mib=peak or None)

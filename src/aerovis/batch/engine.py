@@ -24,7 +24,8 @@ class Engine(Protocol):
     """Runs tasks somewhere; the driver polls it for events until it is idle."""
 
     def submit(self, task: Task) -> None:
-        """Queue a task; it runs when a worker is free."""
+        """Queue a task; it runs when a worker is free (dispatched by the next `poll` at the
+        latest)."""
 
     def poll(self, timeout_s: float) -> list[Event]:
         """Events since the last poll, waiting up to `timeout_s` for the first."""

@@ -1,4 +1,11 @@
-"""The local engine: N worker processes, started with `spawn`, each running one task at a time.
+"""The local engine: worker processes for N cores, started with `spawn`, each running one task
+at a time.
+
+`--jobs N` means N cores busy, no more: a shared CI machine gets what it was asked for. With at
+least N tasks that is N one-core workers (decoding inline, one FFmpeg thread, no OpenCV or
+stage threads: `RunSettings.for_cores`); with fewer tasks than N, fewer workers that each get
+N / tasks cores' threads, as a plain `aerovis detect` would use them, so one input on
+`--jobs auto` runs as fast as the plain run.
 
 Each worker gets the run's settings once and then tasks through its own pipe, and sends back
 progress and the outcome. The driver watches every worker's pipe and process together, so a
@@ -55,13 +62,14 @@ class _WorkerStop:
         self.set = True
 
 
-def _worker_main(connection: Connection, settings: RunSettings) -> None:
-    """A worker process: run tasks from the pipe until told to end (None)."""
+def _worker_main(connection: Connection, settings: RunSettings, cores: int) -> None:
+    """A worker process for `cores` cores: run tasks from the pipe until told to end (None)."""
     import cv2
 
     from aerovis.allocator import keep_freed_buffers
 
     keep_freed_buffers()
+    settings = settings.for_cores(cores)
     cv2.setNumThreads(settings.opencv_threads)
     stop = _WorkerStop()
     signal.signal(signal.SIGINT, stop.handle)
@@ -85,12 +93,24 @@ def _worker_main(connection: Connection, settings: RunSettings) -> None:
 class _Worker:
     process: BaseProcess
     connection: Connection
+    cores: int = 1
     task: Task | None = None
     stop_sent_at: float | None = None
 
 
+def cores_per_worker(free_cores: int, waiting_tasks: int) -> int:
+    """Cores for a new worker: one, unless fewer tasks wait than cores are free (then the
+    free cores are shared out among the tasks)."""
+    if free_cores <= 0:
+        return 0
+    return max(1, free_cores // max(1, min(free_cores, waiting_tasks)))
+
+
 class LocalEngine:
-    """Runs tasks in `jobs` spawned worker processes on this machine."""
+    """Runs tasks in spawned worker processes on this machine, keeping `jobs` cores busy.
+
+    Tasks submitted together are shared out at the next `poll`, so that the cores a worker
+    gets can depend on how many tasks there are."""
 
     def __init__(self, settings: RunSettings, jobs: int) -> None:
         self._settings = settings
@@ -100,9 +120,10 @@ class LocalEngine:
         self._workers: list[_Worker] = []
         self._stopping = False
 
-    def _start_worker(self) -> _Worker:
+    def _start_worker(self, cores: int) -> _Worker:
         mine, theirs = self._context.Pipe(duplex=True)
-        process = self._context.Process(target=_worker_main, args=(theirs, self._settings),
+        process = self._context.Process(target=_worker_main,
+                                        args=(theirs, self._settings, cores),
                                         name="aerovis-worker", daemon=True)
         # Started with Ctrl-C ignored, so that one pressed while the worker still imports does
         # not end it with a traceback; the worker installs its own handler once ready (the
@@ -116,13 +137,12 @@ class LocalEngine:
             finally:
                 signal.signal(signal.SIGINT, previous)
         theirs.close()
-        worker = _Worker(process, mine)
+        worker = _Worker(process, mine, cores)
         self._workers.append(worker)
         return worker
 
     def submit(self, task: Task) -> None:
         self._queue.append(task)
-        self._dispatch()
 
     def _dispatch(self) -> None:
         if self._stopping:
@@ -130,9 +150,11 @@ class LocalEngine:
         while self._queue:
             idle = next((w for w in self._workers if w.task is None), None)
             if idle is None:
-                if len(self._workers) >= self._jobs:
+                free = self._jobs - sum(w.cores for w in self._workers)
+                cores = cores_per_worker(free, len(self._queue))
+                if cores == 0:
                     return
-                idle = self._start_worker()
+                idle = self._start_worker(cores)
             task = self._queue.popleft()
             idle.task = task
             idle.connection.send(task)
@@ -142,6 +164,7 @@ class LocalEngine:
             w.task is not None for w in self._workers)
 
     def poll(self, timeout_s: float) -> list[Event]:
+        self._dispatch()
         events: list[Event] = []
         waitables: list[object] = []
         for worker in self._workers:

@@ -44,6 +44,9 @@ class ManifestEntry(BaseModel):
     frames: int = 0
     detections: int = 0
     seconds: float = 0.0
+    #: CPU time its workers spent on it (every thread), seconds; over `seconds`: the cores
+    #: it kept busy.
+    cpu_seconds: float | None = None
     #: The one error line of a failed input, or what stopped an interrupted one.
     error: str | None = None
     #: Bytes of the complete output (a `done` output of another size is not trusted).

@@ -103,6 +103,7 @@ def _remote_task(settings: RunSettings, task: Task) -> TaskOutcome:
     """What a Ray worker runs: one task, its lines returned to the driver."""
     import cv2
 
+    settings = settings.for_cores(1)  # a Ray task holds one CPU
     cv2.setNumThreads(settings.opencv_threads)
     return run_task(settings, task, lambda task_id, kind, value: None)
 

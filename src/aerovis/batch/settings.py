@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from aerovis.calibration import load_calibration
@@ -38,11 +38,16 @@ class RunSettings:
     max_frames: int | None = None
     events_only: bool = False
     profile: bool = False
-    #: OpenCV's threads in each worker (its own parallel loops), so N workers fit N cores.
-    opencv_threads: int = 1
-    #: Stage worker threads in each worker (`run_detect`'s `stage_threads`): none, since the
+    #: How a worker uses its cores (see `for_cores`); a one-core worker by default: the
     #: batch's parallelism is its worker processes, one a core.
+    #: OpenCV's threads (its own parallel loops).
+    opencv_threads: int = 1
+    #: Stage worker threads (`run_detect`'s `stage_threads`; 0: on the worker's one thread).
     stage_threads: int = 0
+    #: Frames decoded ahead on a reader thread (0: decoded inline, in the worker's loop).
+    read_ahead_frames: int = 0
+    #: FFmpeg's decoder threads for a video (None: the plain run's, `VideoSource`'s default).
+    decoder_threads: int | None = 1
 
     @classmethod
     def of(cls, pipeline: str, **options: object) -> RunSettings:
@@ -55,6 +60,20 @@ class RunSettings:
         return cls(pipeline=str(path.resolve()), pipeline_text=text,
                    **options)  # type: ignore[arg-type]
 
+    def for_cores(self, cores: int) -> RunSettings:
+        """The thread plan of a worker that may keep `cores` cores busy.
+
+        One core (the usual case: N workers for `--jobs N`): everything on the worker's one
+        thread; decoding inline, one FFmpeg thread, no OpenCV threads, so the worker uses one
+        core and no more (a reader thread gains nothing on one core, see
+        benchmarks/batch.py's `--only w`). More cores (fewer tasks than `--jobs`): the plain
+        `aerovis detect` plan, a reader thread and one stage thread per core."""
+        if cores <= 1:
+            return replace(self, opencv_threads=1, stage_threads=0, read_ahead_frames=0,
+                           decoder_threads=1)
+        return replace(self, opencv_threads=cores, stage_threads=cores, read_ahead_frames=4,
+                       decoder_threads=None)
+
     @property
     def selection(self) -> FrameSelection:
         return FrameSelection(self.start, self.stride, self.max_frames)
@@ -64,7 +83,8 @@ class RunSettings:
         calibration's and the distance log's contents, the frame selection, the options."""
         digest = hashlib.sha256()
         values = asdict(self)
-        for key in ("profile", "opencv_threads", "stage_threads", "pipeline_text"):
+        for key in ("profile", "opencv_threads", "stage_threads", "read_ahead_frames",
+                    "decoder_threads", "pipeline_text"):
             values.pop(key)
         text = self.pipeline_text
         if text is None:

@@ -58,6 +58,8 @@ class TaskOutcome:
     frames_with_detections: int = 0
     events: int = 0
     seconds: float = 0.0
+    #: CPU time of the worker process over the task (all its threads), seconds.
+    cpu_seconds: float = 0.0
     warnings: list[str] = field(default_factory=list)
     #: `--profile`: (stage label, calls, seconds) in pipeline order.
     timings: list[tuple[str, int, float]] = field(default_factory=list)
@@ -112,8 +114,10 @@ def _source(task: Task, settings: RunSettings) -> Source:
     if item.kind == "images":
         return ImageSequenceSource(item.name, list(item.paths), settings.selection)
     if task.piece is not None and task.piece.count > 1:
-        return PieceSource(item.paths[0], task.piece, name=item.name)
-    return VideoSource(item.paths[0], settings.selection, name=item.name)
+        return PieceSource(item.paths[0], task.piece, name=item.name,
+                           decoder_threads=settings.decoder_threads)
+    return VideoSource(item.paths[0], settings.selection, name=item.name,
+                       decoder_threads=settings.decoder_threads)
 
 
 def peak_rss_mib() -> float:
@@ -128,7 +132,7 @@ def run_task(
 ) -> TaskOutcome:
     """Run one task to the end (or to a stop); never raises for a bad input."""
     outcome = TaskOutcome(task.id)
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     memory = io.StringIO() if task.destination is None else None
     sink: JsonlSink | None = None
     try:
@@ -142,7 +146,8 @@ def run_task(
                                                else sink],
                            progress=progress, warn=outcome.warnings.append,
                            stop_requested=stop_requested, fail=failures.append,
-                           stage_threads=settings.stage_threads)
+                           stage_threads=settings.stage_threads,
+                           prefetch_depth=settings.read_ahead_frames)
         progress.finish()
         outcome.frames, outcome.detections = stats.frames, stats.detections
         outcome.frames_with_detections, outcome.events = stats.frames_with_detections, stats.events
@@ -170,6 +175,7 @@ def run_task(
     if memory is not None:
         outcome.lines = memory.getvalue().encode("utf-8")
     outcome.seconds = time.perf_counter() - started
+    outcome.cpu_seconds = time.process_time() - cpu_started
     outcome.peak_rss_mib = round(peak_rss_mib(), 1)
     return outcome
 

@@ -25,7 +25,8 @@ ENGINES = ("local", "ray")
 
 
 def parse_jobs(text: str) -> int:
-    """`--jobs N`: N workers; 0 or `auto`: one per core this process may use."""
+    """`--jobs N`: N cores busy (N one-core workers); 0 or `auto`: every core this process may
+    use."""
     if text.strip().lower() == "auto":
         return available_cores()
     try:

@@ -6,7 +6,6 @@ import signal
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager, nullcontext
-from dataclasses import replace
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -196,7 +195,8 @@ def detect(
     ),
     jobs: str | None = typer.Option(
         None, "--jobs", "-j", metavar="N|auto", rich_help_panel="Batch",
-        help="Worker processes for --out-dir (0 or auto: one per core) [default: 1].",
+        help="Cores for --out-dir: N keeps N cores busy (one worker process a core; fewer "
+        "inputs than N share the cores out); 0 or auto: every core [default: auto].",
     ),
     resume: bool = typer.Option(
         False, "--resume", rich_help_panel="Batch",
@@ -309,9 +309,7 @@ def _run_batch(out_dir: Path, inputs: list[str], spec: PipelineSpec, settings: R
                jobs: str | None, resume: bool, chunk_frames: int | None, engine: str,
                ray_address: str | None, messages: Messages) -> int:
     """--out-dir: the inputs in parallel, one output each (see aerovis.batch)."""
-    workers = parse_jobs(jobs) if jobs is not None else (available_cores()
-                                                          if engine == "ray" else 1)
-    settings = replace(settings, opencv_threads=max(1, available_cores() // workers))
+    workers = parse_jobs(jobs) if jobs is not None else available_cores()
     request = BatchRequest(
         out_dir=out_dir, inputs=inputs, settings=settings, jobs=workers, resume=resume,
         chunk_frames=chunk_frames, engine=engine, ray_address=ray_address,

@@ -33,10 +33,9 @@ def is_video_path(path: Path) -> bool:
 DECODER_THREADS = 1
 
 
-def _open(path: Path, name: str) -> cv2.VideoCapture:
-    capture = cv2.VideoCapture(
-        str(path), cv2.CAP_FFMPEG, [cv2.CAP_PROP_N_THREADS, DECODER_THREADS]
-    )
+def _open(path: Path, name: str, decoder_threads: int | None = None) -> cv2.VideoCapture:
+    threads = DECODER_THREADS if decoder_threads is None else decoder_threads
+    capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG, [cv2.CAP_PROP_N_THREADS, threads])
     if not capture.isOpened():
         capture.release()
         raise InputError(
@@ -47,10 +46,15 @@ def _open(path: Path, name: str) -> cv2.VideoCapture:
 
 
 class VideoSource:
-    """Frames of one video file; `t` comes from the container's timestamps."""
+    """Frames of one video file; `t` comes from the container's timestamps.
 
-    def __init__(self, path: Path, selection: FrameSelection, name: str | None = None) -> None:
+    `decoder_threads`: FFmpeg's threads for this file (None: `DECODER_THREADS`); a one-core
+    batch worker asks for 1 whatever the default."""
+
+    def __init__(self, path: Path, selection: FrameSelection, name: str | None = None,
+                 decoder_threads: int | None = None) -> None:
         self.path = path
+        self.decoder_threads = decoder_threads
         self.name = name or str(path)
         self.selection = selection
         probe = _open(path, self.name)
@@ -61,7 +65,7 @@ class VideoSource:
         return self.selection.count(self.frame_count) if self.frame_count else None
 
     def __iter__(self) -> Iterator[Frame]:
-        capture = _open(self.path, self.name)
+        capture = _open(self.path, self.name, self.decoder_threads)
         selection = self.selection
         index = emitted = 0
         try:
