@@ -8,11 +8,17 @@ the runs being compared, so both see the same load; the median is reported. Besi
 aerovis ratio is the same ratio for a bare OpenCV loop (decode + seed 000's algorithm) run in
 one and in two processes on the same files: what this machine can give two workers at most.
 
-    python benchmarks/batch.py [--only b,c,d] [--rounds 3] [--clips 20] [--clip-frames 90]
+    python benchmarks/batch.py [--only w,b,c,d] [--rounds 3] [--clips 20] [--clip-frames 90]
                                [--long-frames 1800] [--chunk-frames 300]
 
-(b) 20 short clips, --jobs 2 against --jobs 1 (goal >= 1.7x);
-(c) one long video, --chunk-frames K with --jobs 2, against one process (goal >= 1.6x);
+(w) one batch worker's cores: the worker's own task code on frames of the long video, with its
+    one-core plan (decoding inline) and with a reader thread, pinned to one core (as
+    `taskset -c 0` does) and free to use both: CPU a frame, wall a frame, cores used;
+(b) 20 short clips, --jobs 2 against --jobs 1 (goal >= 1.7x), and what a user compares:
+    `aerovis detect CLIPS... --out ALL` (one process, all its threads) against
+    `--out-dir D --jobs 2`, both as command lines (start-up included);
+(c) one long video, --chunk-frames K with --jobs 2, against one process (goal >= 1.6x), in
+    this process and as command lines;
 (d) Ray with 2 CPUs against --jobs 2 on (b)'s clips (goal >= 0.85x), with and without the
     private Ray instance's start-up;
 and the peak resident memory of each worker (from the manifest) and of the driver.
@@ -23,11 +29,13 @@ benchmarks/entry_points.py (the `perf` work); `bench_a` here is a short version 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib.util
 import multiprocessing
 import os
 import resource
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -41,8 +49,10 @@ import yaml
 from aerovis.allocator import keep_freed_buffers
 from aerovis.batch.driver import BatchDriver, BatchRequest
 from aerovis.batch.engine import Engine
+from aerovis.batch.inputs import InputItem
 from aerovis.batch.local import LocalEngine
 from aerovis.batch.settings import RunSettings
+from aerovis.batch.tasks import Task, run_task
 from aerovis.pipeline.loader import load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import resolve_pipeline
@@ -103,11 +113,13 @@ def long_clip(frames: int) -> Path:
 
 # --- bare OpenCV reference ----------------------------------------------------------------------
 
-def bare_loop(path: str) -> int:
-    """Decode and seed 000's algorithm, inline, as a hand-written script would."""
+def bare_loop(path: str, decoder_threads: int | None = None) -> int:
+    """Decode and seed 000's algorithm, inline, as a hand-written script would (FFmpeg's own
+    choice of decoder threads unless told)."""
     lower, upper = np.array([0, 100, 20], np.uint8), np.array([5, 255, 255], np.uint8)
     lower1, upper1 = np.array([175, 100, 20], np.uint8), np.array([179, 255, 255], np.uint8)
-    capture = cv2.VideoCapture(path, cv2.CAP_FFMPEG)
+    params = [] if decoder_threads is None else [cv2.CAP_PROP_N_THREADS, decoder_threads]
+    capture = cv2.VideoCapture(path, cv2.CAP_FFMPEG, params)
     count = 0
     while True:
         ok, image = capture.read()
@@ -132,15 +144,23 @@ def cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
-def bare_processes(paths: list[Path], processes: int) -> float:
-    """Seconds for the bare loop over every file, in one or more spawned processes."""
+def bare_loop_one_core(path: str) -> int:
+    """The bare loop as a one-core worker runs: one FFmpeg thread, no OpenCV threads."""
+    cv2.setNumThreads(1)
+    return bare_loop(path, decoder_threads=1)
+
+
+def bare_processes(paths: list[Path], processes: int, one_core: bool = False) -> float:
+    """Seconds for the bare loop over every file, in one or more spawned processes (this
+    process for one; `one_core`: each with one decoder thread and no OpenCV threads)."""
     started = time.perf_counter()
-    if processes == 1:
+    if processes == 1 and not one_core:
         for path in paths:
             bare_loop(str(path))
     else:
         with multiprocessing.get_context("spawn").Pool(processes) as pool:
-            pool.map(bare_loop, [str(p) for p in paths], chunksize=1)
+            pool.map(bare_loop_one_core if one_core else bare_loop, [str(p) for p in paths],
+                     chunksize=1)
     return time.perf_counter() - started
 
 
@@ -189,7 +209,29 @@ def batch_run(paths: list[Path], jobs: int, chunk_frames: int | None = None,
     bad = [e for e in result.entries if e.status != "done"]
     if bad or failed:
         raise SystemExit(f"batch run failed: {bad or failed}")
+    WORKER_CORES.append(sum(e.cpu_seconds or 0.0 for e in result.entries)
+                        / sum(e.seconds for e in result.entries))
     return seconds, [e.worker_peak_rss_mib or 0.0 for e in result.entries]
+
+
+def cli_seconds(*args: str | Path) -> float:
+    """Wall seconds of `aerovis detect ARGS -q` as a command line (its start-up included)."""
+    command = [sys.executable, "-m", "aerovis", "detect", *map(str, args), "-p", PIPELINE, "-q"]
+    started = time.perf_counter()
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - started
+
+
+def cli_plain(paths: list[Path]) -> float:
+    """`aerovis detect FILES... --out ALL.jsonl`: one process, the inputs one after another."""
+    with tempfile.TemporaryDirectory() as folder:
+        return cli_seconds(*paths, "--out", Path(folder) / "all.jsonl")
+
+
+def cli_batch(paths: list[Path], *options: str) -> float:
+    """`aerovis detect FILES... --out-dir D OPTIONS`."""
+    with tempfile.TemporaryDirectory() as folder:
+        return cli_seconds(*paths, "--out-dir", Path(folder) / "out", *options)
 
 
 def one_process(path: Path) -> float:
@@ -206,6 +248,55 @@ def one_process(path: Path) -> float:
 
 #: CPU seconds of each batch_run, in order (local engine only: Ray's workers are not ours).
 CPU_SPENT: list[float] = []
+#: Cores a worker kept busy in each batch_run: its CPU over its wall time, from the manifest.
+WORKER_CORES: list[float] = []
+
+
+def _worker_probe(path: str, frames: int, read_ahead: int, pin: bool) -> tuple[float, float, int]:
+    """In a spawned process: one task as a batch worker runs it (`run_task`, the one-core plan,
+    or that plan with `read_ahead` frames decoded on a reader thread); wall and CPU seconds."""
+    cores = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(cores)} if pin else cores)
+    try:
+        return _worker_task(path, frames, read_ahead)
+    finally:
+        os.sched_setaffinity(0, cores)
+
+
+def _worker_task(path: str, frames: int, read_ahead: int) -> tuple[float, float, int]:
+    settings = RunSettings.of(PIPELINE, max_frames=frames).for_cores(1)
+    settings = dataclasses.replace(settings, read_ahead_frames=read_ahead)
+    cv2.setNumThreads(settings.opencv_threads)
+    keep_freed_buffers()
+    video = Path(path)
+    item = InputItem(video.name, "video", (video,), video)
+    with tempfile.TemporaryDirectory() as folder:
+        run_task(settings, Task(0, item, destination=str(Path(folder) / "warm.jsonl")),
+                 lambda *report: None)  # the pipeline and the first frames, untimed
+        outcome = run_task(settings, Task(1, item, destination=str(Path(folder) / "o.jsonl")),
+                           lambda *report: None)
+    if outcome.status != "done":
+        raise SystemExit(f"worker probe failed: {outcome.error}")
+    return outcome.seconds, outcome.cpu_seconds, outcome.frames
+
+
+def bench_w(path: Path, frames: int, rounds: int) -> None:
+    """(w) one worker's cores, decoding inline against a reader thread, on 1 and 2 cores."""
+    context = multiprocessing.get_context("spawn")
+    runs: dict[tuple[int, bool], list[tuple[float, float, int]]] = {}
+    with context.Pool(1) as pool:  # one worker process, its affinity restored after a probe
+        for _ in range(rounds):
+            for read_ahead in (0, 4):
+                for pin in (True, False):
+                    runs.setdefault((read_ahead, pin), []).append(
+                        pool.apply(_worker_probe, (str(path), frames, read_ahead, pin)))
+    for (read_ahead, pin), measured in runs.items():
+        wall = _median([m[0] / m[2] for m in measured]) * 1000
+        cpu = _median([m[1] / m[2] for m in measured]) * 1000
+        plan = "inline (the worker's plan)" if read_ahead == 0 else "reader thread"
+        where = "pinned to 1 core" if pin else f"free on {len(os.sched_getaffinity(0))} cores"
+        print(f"(w) one worker, {plan:26s} {where:18s}: wall {wall:.2f} ms a frame, CPU "
+              f"{cpu:.2f} ms a frame, {cpu / wall:.2f} cores, {1000 / wall:.1f} frames/s")
 
 
 def _median(values: list[float]) -> float:
@@ -233,18 +324,26 @@ def bench_a(frames: int, rounds: int) -> None:
 
 
 def bench_b(clips: list[Path], rounds: int) -> list[float]:
-    """(b) many short clips: --jobs 2 against --jobs 1, and the bare loop's 2 vs 1."""
+    """(b) many short clips: --jobs 2 against --jobs 1, and the bare loop's 2 vs 1; then the
+    command lines a user compares: the plain sequential run against --out-dir --jobs 2."""
     one, two, bare1, bare2, peaks, cpu1, cpu2 = [], [], [], [], [], [], []
+    cores1, cores2, lean1, lean2, plain, jobs2 = [], [], [], [], [], []
     for _ in range(rounds):
         seconds, _ = batch_run(clips, 1)
         one.append(seconds)
         cpu1.append(CPU_SPENT[-1])
+        cores1.append(WORKER_CORES[-1])
         seconds, peak = batch_run(clips, 2)
         two.append(seconds)
         cpu2.append(CPU_SPENT[-1])
+        cores2.append(WORKER_CORES[-1])
         peaks += peak
         bare1.append(bare_processes(clips, 1))
         bare2.append(bare_processes(clips, 2))
+        lean1.append(bare_processes(clips, 1, one_core=True))
+        lean2.append(bare_processes(clips, 2, one_core=True))
+        plain.append(cli_plain(clips))
+        jobs2.append(cli_batch(clips, "--jobs", "2"))
     frames = sum(VideoSource(p, FrameSelection()).frame_count for p in clips)
     print(f"(b) {len(clips)} clips, {frames} frames: --jobs 1 {_median(one):.2f} s "
           f"({frames / _median(one):.1f} frames/s), --jobs 2 {_median(two):.2f} s "
@@ -253,13 +352,22 @@ def bench_b(clips: list[Path], rounds: int) -> list[float]:
           f"{_median(bare2):.2f} s: {_median(bare1) / _median(bare2):.2f}x; aerovis --jobs 2 / "
           f"bare 2 processes: {_median(bare2) / _median(two):.2f}")
     print(f"    CPU a frame: --jobs 1 {_median(cpu1) / frames * 1000:.2f} ms, --jobs 2 "
-          f"{_median(cpu2) / frames * 1000:.2f} ms (start-up of workers included)")
+          f"{_median(cpu2) / frames * 1000:.2f} ms (start-up of workers included); cores a "
+          f"worker kept busy: {_median(cores1):.2f} (--jobs 1), {_median(cores2):.2f} (--jobs 2)")
+    print(f"    bare loop as one-core processes (1 decoder thread, no OpenCV threads): 1 process "
+          f"{_median(lean1):.2f} s, 2 processes {_median(lean2):.2f} s: "
+          f"{_median(lean1) / _median(lean2):.2f}x")
+    print(f"    command lines: `aerovis detect CLIPS --out ALL` {_median(plain):.2f} s "
+          f"({frames / _median(plain):.1f} frames/s), `--out-dir D --jobs 2` "
+          f"{_median(jobs2):.2f} s ({frames / _median(jobs2):.1f} frames/s): "
+          f"{_median(plain) / _median(jobs2):.2f}x")
     return peaks
 
 
 def bench_c(path: Path, chunk_frames: int, rounds: int) -> list[float]:
     """(c) one long video: --chunk-frames with --jobs 2 against the plain one-process run."""
     single, chunked, bare1, peaks, cpu_single, cpu_chunked = [], [], [], [], [], []
+    cores, plain, pieces = [], [], []
     for _ in range(rounds):
         cpu_before = cpu_seconds()
         single.append(one_process(path))
@@ -267,16 +375,24 @@ def bench_c(path: Path, chunk_frames: int, rounds: int) -> list[float]:
         seconds, peak = batch_run([path], 2, chunk_frames=chunk_frames)
         chunked.append(seconds)
         cpu_chunked.append(CPU_SPENT[-1])
+        cores.append(WORKER_CORES[-1])
         peaks += peak
         bare1.append(bare_processes([path], 1))
+        plain.append(cli_plain([path]))
+        pieces.append(cli_batch([path], "--jobs", "2", "--chunk-frames", str(chunk_frames)))
     frames = VideoSource(path, FrameSelection()).frame_count
     print(f"(c) {path.name}, {frames} frames: one process {_median(single):.2f} s "
           f"({frames / _median(single):.1f} frames/s), --chunk-frames {chunk_frames} --jobs 2 "
           f"{_median(chunked):.2f} s ({frames / _median(chunked):.1f} frames/s): speed-up "
           f"{_median(single) / _median(chunked):.2f}x (goal >= 1.6x); bare loop 1 process "
           f"{_median(bare1):.2f} s")
-    print(f"    CPU a frame: one process {_median(cpu_single) / frames * 1000:.2f} ms, "
-          f"in pieces {_median(cpu_chunked) / frames * 1000:.2f} ms")
+    print(f"    CPU a frame: one process {_median(cpu_single) / frames * 1000:.2f} ms "
+          f"({_median(cpu_single) / _median(single):.2f} cores), in pieces "
+          f"{_median(cpu_chunked) / frames * 1000:.2f} ms (workers' start-up included; a "
+          f"worker kept {_median(cores):.2f} cores busy)")
+    print(f"    command lines: `aerovis detect FILE --out X` {_median(plain):.2f} s, `--out-dir D "
+          f"--jobs 2 --chunk-frames {chunk_frames}` {_median(pieces):.2f} s: "
+          f"{_median(plain) / _median(pieces):.2f}x")
     return peaks
 
 
@@ -307,7 +423,9 @@ def bench_d(clips: list[Path], rounds: int) -> list[float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", default="b,c,d", help="comma-separated: a, b, c, d")
+    parser.add_argument("--only", default="w,b,c,d", help="comma-separated: a, w, b, c, d")
+    parser.add_argument("--worker-frames", type=int, default=600,
+                        help="frames of the long video for (w)")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--clips", type=int, default=20)
     parser.add_argument("--clip-frames", type=int, default=90)
@@ -322,6 +440,8 @@ def main() -> None:
     peaks: list[float] = []
     if "a" in wanted:
         bench_a(args.long_frames, args.rounds)
+    if "w" in wanted:
+        bench_w(long_clip(args.long_frames), args.worker_frames, args.rounds)
     if "b" in wanted or "d" in wanted:
         clips = short_clips(args.clips, args.clip_frames)
     if "b" in wanted:

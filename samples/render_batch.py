@@ -41,8 +41,11 @@ def render_clip(path: Path, frames: int, seed: int, keyint: int = 30, bframes: i
     scene, plans = render.build_scene(seed), render.plan_clip(frames, seed)
     width = round(render.WIDTH * scale) // 2 * 2
     height = round(render.HEIGHT * scale) // 2 * 2
-    options = {"preset": "veryfast", "crf": "20", "threads": "1", "keyint": str(keyint),
-               "min-keyint": str(max(1, keyint // 2)), "bframes": str(bframes)}
+    # x264's own settings go through `x264-params`: libx264 has no `keyint` or `bframes`
+    # AVOption, and PyAV drops unknown options without a word (clips rendered before this
+    # had x264's default of a keyframe every 250 frames).
+    x264 = f"keyint={keyint}:min-keyint={max(1, keyint // 2)}:bframes={bframes}:log-level=error"
+    options = {"preset": "veryfast", "crf": "20", "threads": "1", "x264-params": x264}
     path.parent.mkdir(parents=True, exist_ok=True)
     with av.open(str(path), mode="w", format="mp4") as container:
         stream = container.add_stream("libx264", rate=render.FPS, options=options)

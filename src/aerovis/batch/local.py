@@ -144,6 +144,10 @@ class LocalEngine:
     def submit(self, task: Task) -> None:
         self._queue.append(task)
 
+    def worker_cores(self) -> list[int]:
+        """The cores each live worker was started for (their sum is at most `jobs`)."""
+        return [worker.cores for worker in self._workers]
+
     def _dispatch(self) -> None:
         if self._stopping:
             return
