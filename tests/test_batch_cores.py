@@ -12,6 +12,8 @@ from typing import Any
 import av
 import pytest
 
+from aerovis.batch import chunks
+from aerovis.batch.chunks import auto_chunk_frames
 from aerovis.batch.inputs import InputItem
 from aerovis.batch.local import LocalEngine, available_cores, cores_per_worker
 from aerovis.batch.settings import RunSettings
@@ -153,3 +155,39 @@ def test_batch_clips_have_the_keyframes_they_ask_for(tmp_path: Path) -> None:
         keyframes = [i for i, packet in enumerate(container.demux(stream))
                      if packet.is_keyframe and packet.size]
     assert keyframes[:3] == [0, 20, 40]
+
+
+@pytest.mark.parametrize(("selected", "cores", "frames"), [
+    ([1800], 2, 450), ([1800], 4, 300), ([90] * 20, 2, 450), ([108000, 108000, 54000], 8, 16875),
+    ([100], 2, 300), ([], 2, 300),
+])
+def test_auto_pieces_are_two_a_core_and_never_short(selected: list[int], cores: int,
+                                                    frames: int) -> None:
+    assert auto_chunk_frames(selected, cores) == frames
+
+
+def test_chunk_frames_auto_splits_and_joins_to_the_sequential_run(
+        cli, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    render_batch = load_sample_script("render_batch")
+    clip = render_batch.render_clip(tmp_path / "long.mp4", 120, seed=613, keyint=20,
+                                    bframes=2, scale=0.5)
+    monkeypatch.setattr(chunks, "MIN_AUTO_PIECE_FRAMES", 20)  # a short clip still splits
+    out = tmp_path / "out"
+    result = cli("detect", clip, "-p", STATELESS, "--out-dir", out, "--jobs", "2",
+                 "--chunk-frames", "auto")
+    assert result.code == 0, result.stderr
+    assert "--chunk-frames auto: pieces of 30 frames" in result.stderr
+    assert read_jsonl(out / "manifest.jsonl")[0]["chunks"] == 4
+    plain = tmp_path / "plain.jsonl"
+    assert cli("detect", clip, "-p", STATELESS, "--out", plain, "-q").code == 0
+    assert read_jsonl(out / "long.jsonl") == read_jsonl(plain)
+
+
+@pytest.mark.parametrize("value", ["0", "-3", "many", "1.5"])
+def test_chunk_frames_must_be_a_count_or_auto(cli, tmp_path: Path, value: str) -> None:
+    result = cli("detect", CLIP, "--out-dir", tmp_path / "o", "--chunk-frames", value)
+    assert result.code == 2
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in result.stderr
+    assert lines[0].startswith("aerovis: error: --chunk-frames must be at least 1, or auto")
+    assert not (tmp_path / "o").exists()

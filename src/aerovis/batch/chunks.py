@@ -31,6 +31,23 @@ from aerovis.sources.video import DECODER_THREADS, VideoSource
 #: What identifies a decoded frame for the boundary check: pixel digest and time (ms).
 FrameMark = tuple[str, float]
 
+#: `--chunk-frames auto` cuts no piece shorter than this: a piece costs one open and one seek
+#: (about 60 ms of CPU on a 1280x720 H.264 file with a keyframe every 60 frames, some 8
+#: frames of `red-obstacle`'s work; benchmarks/batch.py), under 3 % of 300 frames.
+MIN_AUTO_PIECE_FRAMES = 300
+#: ... and aims at this many pieces a core, so that a core slowed by other work (a shared CI
+#: machine) holds up the end of the run by half a core's share at most.
+AUTO_PIECES_PER_CORE = 2
+
+
+def auto_chunk_frames(selected_frames: list[int], cores: int) -> int:
+    """`--chunk-frames auto`: the piece length that cuts all the videos' selected frames
+    together into about `AUTO_PIECES_PER_CORE` pieces a core, none shorter than
+    `MIN_AUTO_PIECE_FRAMES`. Many short inputs are left whole: one task each already keeps
+    every core busy."""
+    total = sum(selected_frames)
+    return max(MIN_AUTO_PIECE_FRAMES, -(-total // max(1, AUTO_PIECES_PER_CORE * cores)))
+
 
 @dataclass(frozen=True)
 class Piece:

@@ -16,7 +16,7 @@ from itertools import pairwise
 from pathlib import Path
 from typing import Protocol
 
-from aerovis.batch.chunks import plan_pieces
+from aerovis.batch.chunks import auto_chunk_frames, plan_pieces
 from aerovis.batch.engine import Engine, Report
 from aerovis.batch.inputs import FailedInput, InputItem, expand_inputs, refuse_same_files
 from aerovis.batch.manifest import ManifestEntry, ManifestWriter, read_manifest
@@ -46,7 +46,8 @@ class BatchRequest:
     settings: RunSettings
     jobs: int
     resume: bool = False
-    chunk_frames: int | None = None
+    #: Frames a piece of a long video (`--chunk-frames K`), "auto", or None: no pieces.
+    chunk_frames: int | str | None = None
     engine: str = "local"
     ray_address: str | None = None
     #: The pipeline keeps state across frames (it cannot be split in pieces).
@@ -196,18 +197,29 @@ class BatchDriver:
 
     def _plan_tasks(self) -> None:
         request = self.request
-        for state in self._inputs:
+        selection = request.settings.selection
+        counts: dict[int, int] = {}
+        for number, state in enumerate(self._inputs):
             item = state.item
             if request.chunk_frames is None or item.kind != "video":
-                self._add_task(state, None)
                 continue
             try:
-                count = VideoSource(item.paths[0], request.settings.selection,
-                                    name=item.name).frame_count
+                counts[number] = VideoSource(item.paths[0], selection, name=item.name).frame_count
             except AerovisError as error:
                 self._finish_input(state, "failed", error.one_line())
+        chunk = request.chunk_frames
+        if chunk == "auto":
+            chunk = auto_chunk_frames([selection.count(c) for c in counts.values()],
+                                      request.jobs)
+            if counts:
+                self.info(f"--chunk-frames auto: pieces of {chunk} frames")
+        for number, state in enumerate(self._inputs):
+            if state.entry is not None:  # failed while probing
                 continue
-            pieces = plan_pieces(request.settings.selection, count, request.chunk_frames)
+            if number not in counts:
+                self._add_task(state, None)
+                continue
+            pieces = plan_pieces(selection, counts[number], int(chunk))  # type: ignore[arg-type]
             for piece in pieces:
                 self._add_task(state, piece if len(pieces) > 1 else None)
 

@@ -39,15 +39,30 @@ def parse_jobs(text: str) -> int:
     return jobs or available_cores()
 
 
+def parse_chunk_frames(text: str | None) -> int | str | None:
+    """`--chunk-frames K`: K frames a piece (at least 1), or `auto` (see `auto_chunk_frames`)."""
+    if text is None:
+        return None
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        frames = int(text)
+    except ValueError:
+        frames = 0
+    if frames < 1:
+        raise UsageError(f"--chunk-frames must be at least 1, or auto (got {text})",
+                         "give the frames per piece, e.g. --chunk-frames 3000, or "
+                         "--chunk-frames auto")
+    return frames
+
+
 def check_batch_options(out_dir: Path | None, jobs: str | None, resume: bool,
-                        chunk_frames: int | None, engine: str,
+                        chunk_frames: str | None, engine: str,
                         ray_address: str | None) -> None:
     """Batch flags need --out-dir, and each must make sense on its own."""
     if engine not in ENGINES:
         raise UsageError(f"unknown --engine {engine!r}", "use local or ray")
-    if chunk_frames is not None and chunk_frames < 1:
-        raise UsageError(f"--chunk-frames must be at least 1 (got {chunk_frames})",
-                         "give the frames per piece, e.g. --chunk-frames 3000")
+    parse_chunk_frames(chunk_frames)
     if jobs is not None:
         parse_jobs(jobs)
     if out_dir is None:

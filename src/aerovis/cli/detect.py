@@ -19,6 +19,7 @@ from aerovis.calibration import Calibration, load_calibration
 from aerovis.cli.batch import (
     batch_exit_code,
     check_batch_options,
+    parse_chunk_frames,
     parse_jobs,
     refuse_with_out_dir,
     run_batch,
@@ -203,10 +204,11 @@ def detect(
         help="Skip inputs the manifest has done (same size, mtime, pipeline and options, "
         "output complete); redo the rest.",
     ),
-    chunk_frames: int | None = typer.Option(
-        None, "--chunk-frames", metavar="K", rich_help_panel="Batch",
+    chunk_frames: str | None = typer.Option(
+        None, "--chunk-frames", metavar="K|auto", rich_help_panel="Batch",
         help="Split each video into pieces of K frames run by different workers and joined "
-        "in order (pipelines without state across frames).",
+        "in order (pipelines without state across frames); auto: about two pieces a core "
+        "over all the videos, none under 300 frames.",
     ),
     engine: str = typer.Option(
         "local", "--engine", metavar="local|ray", rich_help_panel="Batch",
@@ -306,13 +308,13 @@ def _absolute(path: Path | None) -> str | None:
 
 
 def _run_batch(out_dir: Path, inputs: list[str], spec: PipelineSpec, settings: RunSettings,
-               jobs: str | None, resume: bool, chunk_frames: int | None, engine: str,
+               jobs: str | None, resume: bool, chunk_frames: str | None, engine: str,
                ray_address: str | None, messages: Messages) -> int:
     """--out-dir: the inputs in parallel, one output each (see aerovis.batch)."""
     workers = parse_jobs(jobs) if jobs is not None else available_cores()
     request = BatchRequest(
         out_dir=out_dir, inputs=inputs, settings=settings, jobs=workers, resume=resume,
-        chunk_frames=chunk_frames, engine=engine, ray_address=ray_address,
+        chunk_frames=parse_chunk_frames(chunk_frames), engine=engine, ray_address=ray_address,
         stateful_stages=tuple(stage.name for stage in spec.stages if stage.stateful),
         pipeline_name=spec.name)
     stop = _StopFlag()
