@@ -47,6 +47,7 @@ import numpy as np
 import yaml
 
 from aerovis.allocator import keep_freed_buffers
+from aerovis.batch.chunks import auto_chunk_frames
 from aerovis.batch.driver import BatchDriver, BatchRequest
 from aerovis.batch.engine import Engine
 from aerovis.batch.inputs import InputItem
@@ -367,7 +368,7 @@ def bench_b(clips: list[Path], rounds: int) -> list[float]:
 def bench_c(path: Path, chunk_frames: int, rounds: int) -> list[float]:
     """(c) one long video: --chunk-frames with --jobs 2 against the plain one-process run."""
     single, chunked, bare1, peaks, cpu_single, cpu_chunked = [], [], [], [], [], []
-    cores, plain, pieces = [], [], []
+    cores, plain, pieces, auto = [], [], [], []
     for _ in range(rounds):
         cpu_before = cpu_seconds()
         single.append(one_process(path))
@@ -380,6 +381,7 @@ def bench_c(path: Path, chunk_frames: int, rounds: int) -> list[float]:
         bare1.append(bare_processes([path], 1))
         plain.append(cli_plain([path]))
         pieces.append(cli_batch([path], "--jobs", "2", "--chunk-frames", str(chunk_frames)))
+        auto.append(cli_batch([path], "--jobs", "2", "--chunk-frames", "auto"))
     frames = VideoSource(path, FrameSelection()).frame_count
     print(f"(c) {path.name}, {frames} frames: one process {_median(single):.2f} s "
           f"({frames / _median(single):.1f} frames/s), --chunk-frames {chunk_frames} --jobs 2 "
@@ -392,7 +394,9 @@ def bench_c(path: Path, chunk_frames: int, rounds: int) -> list[float]:
           f"worker kept {_median(cores):.2f} cores busy)")
     print(f"    command lines: `aerovis detect FILE --out X` {_median(plain):.2f} s, `--out-dir D "
           f"--jobs 2 --chunk-frames {chunk_frames}` {_median(pieces):.2f} s: "
-          f"{_median(plain) / _median(pieces):.2f}x")
+          f"{_median(plain) / _median(pieces):.2f}x; `--chunk-frames auto` (pieces of "
+          f"{auto_chunk_frames([frames], 2)}) {_median(auto):.2f} s: "
+          f"{_median(plain) / _median(auto):.2f}x")
     return peaks
 
 
