@@ -78,7 +78,8 @@ def run_detect(
     `fail` reports a source that broke off (the run goes on with the next and ends with exit
     3); unlike `warn` it must not be silenced by `-q`. `stage_threads` worker threads run the
     pipeline's concurrent leading stages of a file source's upcoming frames (None: one per
-    core; 0: every stage on this thread)."""
+    core; 0: every stage on this thread). A file's frames are decoded `prefetch_depth`
+    ahead on a reader thread (0: inline on this thread, as a one-core batch worker does)."""
     fail = fail or warn
     threads = default_threads() if stage_threads is None else stage_threads
     picture_sinks = frame_sink_flags(sinks)
@@ -94,10 +95,11 @@ def run_detect(
             # here too would only add stale frames.
             source.should_stop = stop_requested  # type: ignore[attr-defined]
         # With stage workers, the workers decode too (each the frame it runs stages on);
-        # otherwise a reader thread decodes ahead of this one.
+        # otherwise a reader thread decodes ahead of this one, or (prefetch_depth 0: a
+        # one-core batch worker) this thread decodes inline.
         use_workers = not live and threads > 0 and runner.concurrent_stages > 0
         reader: Prefetcher[Any] | Iterator[Any] | None = (
-            None if use_workers else iter(source) if live
+            None if use_workers else iter(source) if live or prefetch_depth <= 0
             else Prefetcher(source, depth=prefetch_depth)
         )
         workers = StageWorkers(runner, source, threads) if use_workers else None
