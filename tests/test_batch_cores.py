@@ -71,7 +71,8 @@ def test_a_one_core_worker_decodes_inline_and_writes_what_the_plain_run_writes()
     assert lean.records and lean.records == plain.records
     assert not any(name.startswith(("aerovis-reader", "aerovis-stages"))
                    for name in lean.threads), lean.threads
-    assert any(name.startswith("aerovis-reader") for name in plain.threads), plain.threads
+    # the plain run decodes on its stage workers (each the frame it runs stages on)
+    assert any(name.startswith("aerovis-stages") for name in plain.threads), plain.threads
 
 
 def _run_engine(engine: LocalEngine, tasks: list[Task]) -> tuple[list[int], list[TaskOutcome]]:
