@@ -8,17 +8,18 @@ version: 1
 name: red-obstacle-track
 description: Every red obstacle (default detection, all regions) with track ids, ttc_s, offsets and events.
 stages:
-  - normalize_light: {}
+  - normalize_light: {black_colour: darkest}
   - hsv_hysteresis:
       strong: [[[170, 160, 90], [3, 255, 255]]]
       weak: [[[165, 100, 40], [7, 255, 255]]]
       min_strong_px: 4
       min_strong_share: 0.4
+      haze_strong_share: 0.5
       max_grow_px: 4
   - morphology: {op: open, kernel_px: 3, iterations: 1}
   - contours: {retrieval: external, keep: all}
   - enclosing_circle: {min_radius_of_width: 0.0025, center: centroid}
-  - solid_regions: {min_circle_fill: 0.35, keep: all}
+  - solid_regions: {min_circle_fill: 0.35, haze_area_px: 40, keep: all}
   - emit: {label: obstacle}
   - track: {min_hits: 3, max_age_frames: 15}
   - time_to_contact: {window_s: 1.0}

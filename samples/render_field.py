@@ -4,7 +4,8 @@ Each condition is a short 1280x720 H.264 clip of approaches separated by frames 
 obstacle in view, over a varied background (plaster, concrete, grass and sky, wood floors)
 with near-red clutter (orange, pink, skin, brick, brown wood) and clutter of other colours.
 The camera's light and optics are applied to the whole picture after it is drawn, in linear
-light: a colour cast multiplies the channels, haze blends towards an airlight, exposure
+light: a colour cast multiplies the channels, haze blends towards an airlight (thicker towards
+one side of the frame, bluish to warm), exposure
 scales and clips, sensor noise grows with the signal, motion blur smears along a line.
 
 Geometry, projection, truth fields and the obstacle's drawing come from samples/render.py
@@ -23,7 +24,7 @@ import json
 import math
 import sys
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -44,6 +45,7 @@ SHIPPED_FRAMES = 26
 SEGMENT_FRAMES, GAP_FRAMES = 12, 6
 EDGE_MARGIN_PX = 24.0  # obstacles stay this far inside the frame
 CLUTTER_MARGIN_PX = 14.0  # clutter keeps this far from the obstacle and from each other
+HAZE_SPREAD = 0.25  # haze varies across the frame by up to this share of its level
 
 Row = dict[str, Any]
 Triple = tuple[int, int, int]
@@ -143,6 +145,8 @@ class Light:
     noise: float
     blur_px: tuple[float, float]
     crf: int
+    #: Haze share per pixel (HEIGHT, WIDTH) when it varies across the frame, else None.
+    haze_map: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -283,6 +287,25 @@ def draw_light(rng: np.random.Generator, condition: Condition) -> Light:
     )
 
 
+def vary_haze(rng: np.random.Generator, light: Light) -> Light:
+    """Haze as it is outdoors: thicker towards the far side of the frame (the horizon, a
+    street's end), by up to `HAZE_SPREAD` of the clip's level either way along a random
+    direction, and an airlight from bluish (daylight scattered by fine haze) to warm (smog,
+    low sun), so the per-frame level and colour the stages see is never one flat veil."""
+    angle = _uniform(rng, (0.0, 2.0 * math.pi))
+    spread = _uniform(rng, (0.3, 1.0)) * HAZE_SPREAD
+    ys, xs = np.mgrid[0:HEIGHT, 0:WIDTH].astype(np.float32)
+    # -1 .. 1 along the direction, over the frame's half-diagonal.
+    along = ((xs - WIDTH / 2.0) * math.cos(angle) + (ys - HEIGHT / 2.0) * math.sin(angle)) / (
+        math.hypot(WIDTH, HEIGHT) / 2.0)
+    haze_map = np.clip(light.haze * (1.0 + spread * along), 0.05, 0.9).astype(np.float32)
+    warmth = _uniform(rng, (-1.0, 1.0))  # -1 bluish, +1 warm
+    level = _uniform(rng, (0.8, 0.92))
+    airlight = np.float32([level * (1.0 - 0.07 * warmth), level * (1.0 + 0.01 * warmth),
+                           level * (1.0 + 0.07 * warmth)])
+    return replace(light, haze_map=haze_map, airlight_bgr=airlight)
+
+
 # --------------------------------------------------------------------------- drawing
 
 
@@ -381,7 +404,10 @@ def apply_camera(img: np.ndarray, light: Light, frame: int, rng: np.random.Gener
         swing = math.sin(2 * math.pi * frame / light.drift_period_frames + light.drift_phase)
         exposure *= 2.0 ** (light.drift * swing / 2.0)
     linear = cv2.multiply(linear, (*(light.gains_bgr * exposure).tolist(), 0.0))
-    if light.haze:
+    if light.haze_map is not None:
+        share = light.haze_map[..., None]
+        linear = linear * (1.0 - share) + share * (light.airlight_bgr * exposure)
+    elif light.haze:
         air = light.airlight_bgr * light.haze * exposure
         linear = cv2.addWeighted(linear, 1.0 - light.haze, linear, 0.0, 0.0)
         linear = cv2.add(linear, (*air.tolist(), 0.0))
@@ -401,6 +427,9 @@ def render_frames(condition: Condition, seed: int, frames: int,
     background = make_background(rng, str(rng.choice(sorted(BACKGROUNDS))))
     patches = place_clutter(rng, plans)
     light = draw_light(rng, condition)
+    if light.haze:
+        # Its own generator: the other conditions' clips stay as they were.
+        light = vary_haze(np.random.default_rng([seed, CONDITIONS.index(condition), 4]), light)
     # Clutter is part of the scene: drawn once, it moves with the background's shake.
     draw_patches(background, patches, rng, (render.PAD, render.PAD))
 

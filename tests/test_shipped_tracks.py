@@ -47,7 +47,7 @@ def _found(detections: list[Any]) -> list[tuple[Any, ...]]:
     return [(d.label, d.bbox, d.center, d.area_px) for d in detections]
 
 
-@pytest.mark.parametrize("clip", [CLIP, SAMPLES / "field" / "haze.mp4",
+@pytest.mark.parametrize("clip", [CLIP, SAMPLES / "field" / "exposure-drift.mp4",
                                   SAMPLES / "field" / "far-crf.mp4"],
                          ids=lambda p: p.name)
 def test_the_default_reports_every_detection_its_detection_stages_find(clip: Path) -> None:

@@ -35,6 +35,8 @@ SLOTS: dict[str, str] = {
     "tracks": "the detections carry track ids (`track_id`), from `track`",
     "ttc": "the tracked detections carry `ttc_s`, from `time_to_contact`",
     "events": "event records written after the frame's record, from `events`",
+    "transmission": "the share of the scene's light that reaches the camera through haze "
+    "(1: clear), from `normalize_light`",
 }
 
 
@@ -64,6 +66,9 @@ class FrameContext:
     #: counts them over the run.
     warnings: list[str] = field(default_factory=list)
     contours: list[Blob] = field(default_factory=list)
+    #: How much of the scene's light comes through the haze (1: clear), as `normalize_light`
+    #: estimated it; dehazing amplifies noise by its inverse.
+    transmission: float | None = None
     detections: list[Detection] = field(default_factory=list)
     #: Event records (`event`, what caused it) the runner writes after the frame's record.
     events: list[dict[str, Any]] = field(default_factory=list)

@@ -7,9 +7,10 @@ a pixel inside the `strong` ranges starts a region, and the region takes every c
 pixel inside the looser `weak` ranges (Canny's hysteresis, on colour). A region with fewer
 than `min_strong_px` strong pixels, or whose strong pixels are less than `min_strong_share`
 of it, is dropped: a patch of brick, wood or skin with a few noisy red pixels is mostly weak,
-an obstacle mostly strong, at any distance. `max_grow_px` bounds how far a region grows
-from its strong pixels: a blurred or shaded edge is a few pixels wide, and an obstacle on a
-brown floor must not take the floor in.
+an obstacle mostly strong, at any distance. Under haze (the `transmission` normalize_light
+estimated) `haze_strong_share` asks for more: dehazing stretched the noise with the colours.
+`max_grow_px` bounds how far a region grows from its strong pixels: a blurred or shaded edge
+is a few pixels wide, and an obstacle on a brown floor must not take the floor in.
 
 For speed the weak pixels are only looked for around the strong ones (the box of all strong
 pixels, grown by `max_grow_px`), and the hue is computed with red and blue swapped, which
@@ -48,6 +49,26 @@ class HsvHysteresisParams(Params):
     min_strong_share: float = Field(
         0.0, ge=0, le=1, description="a region needs at least this share of strong pixels"
     )
+    haze_strong_share: float | None = Field(
+        None, ge=0, le=1,
+        description="under haze the share of strong pixels a region needs rises from "
+        "min_strong_share towards this, reached at transmission 0.5 or less (from "
+        "normalize_light); null: min_strong_share in every frame",
+    )
+
+
+#: Transmission at and below which `haze_strong_share` applies in full.
+HAZE_FULL_TRANSMISSION = 0.5
+
+
+def strong_share_needed(p: HsvHysteresisParams, transmission: float | None) -> float:
+    """The share of strong pixels a region needs in a frame of this transmission: dehazing
+    stretches the noise with the colours, so a patch of brick or skin gets scattered strong
+    pixels among weak ones, while a painted surface stays strong nearly all over."""
+    if p.haze_strong_share is None or transmission is None or transmission >= 1.0:
+        return p.min_strong_share
+    ramp = min(1.0, (1.0 - transmission) / (1.0 - HAZE_FULL_TRANSMISSION))
+    return p.min_strong_share + (p.haze_strong_share - p.min_strong_share) * ramp
 
 
 def swapped_spans(ranges: list[list[list[int]]]) -> list[Span]:
@@ -135,6 +156,10 @@ class HsvHysteresis(Stage):
         self._strong = swapped_spans(params.strong)
         self._weak = swapped_spans(params.weak)
 
+    def slots_read(self) -> tuple[str, ...]:
+        hazy = self.params.haze_strong_share is not None
+        return (*self.reads, "transmission") if hazy else self.reads
+
     def process(self, ctx: FrameContext) -> None:
         p: HsvHysteresisParams = self.params
         # Red and blue swapped: red's hue band no longer wraps, one inRange per set.
@@ -144,6 +169,7 @@ class HsvHysteresis(Stage):
         if cv2.countNonZero(strong):
             rows, cols = _search_box(strong, (p.max_grow_px or 0) + 1)
             weak = ranges_mask(hsv[rows, cols], self._weak)
+            share = strong_share_needed(p, ctx.transmission)
             mask[rows, cols] = grow_regions(strong[rows, cols], weak, p.min_strong_px,
-                                            p.min_strong_share, p.max_grow_px)
+                                            share, p.max_grow_px)
         ctx.mask = mask

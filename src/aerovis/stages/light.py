@@ -26,6 +26,7 @@ All three act on linear light (the sRGB curve undone), where haze adds and light
 
 from __future__ import annotations
 
+from itertools import pairwise
 from typing import Literal
 
 import cv2
@@ -54,6 +55,26 @@ class NormalizeLightParams(Params):
     black_percentile: float = Field(
         0.5, ge=0, le=20,
         description="percentile of the pixels' darkest channel taken as black (0: off), %"
+    )
+    black_colour: Literal["darkest", "gray"] = Field(
+        "gray",
+        description="remove the black point in the colour of the frame's darkest pixels (a "
+        "coloured airlight: bluish haze, warm smog), or as one gray level in every channel",
+    )
+    tiles: int = Field(
+        1, ge=1, le=16,
+        description="the black point is set per tile of a tiles x tiles grid (1: one for the "
+        "frame)",
+    )
+    black_cells: int = Field(
+        8, ge=2, le=32,
+        description="cells per side whose darkest pixels the haze's trend across the frame "
+        "is fitted to",
+    )
+    max_black_spread: float = Field(
+        0.5, ge=0, le=4,
+        description="a tile's black point rises at most this share above the frame's "
+        "(0: one black point for the frame)",
     )
     max_black_share: float = Field(
         0.8, ge=0, lt=1, description="black point at most this share of the white"
@@ -135,6 +156,19 @@ def _quantile(values: np.ndarray, percent: float, axis: int | None = None) -> np
     return np.partition(flat, k, axis=0)[k]
 
 
+def _airlight_tint(sample: np.ndarray, percent: float) -> np.ndarray:
+    """The airlight's colour (B, G, R), scaled so its darkest channel is 1, from the frame's
+    darkest pixels (the lowest `percent` by their brightest channel): a surface that reflects
+    next to nothing shows only the haze in front of it, I = A * (1 - t), so these pixels'
+    colour is the airlight's (bluish in daylight haze, warm in smog). Ranked by the brightest
+    channel, not the darkest: a saturated blue patch is dark in red only and would tint it;
+    and the same pixels give every channel (per-channel minima come from different objects)."""
+    top = _channel_max(sample)
+    colour = sample[top <= _quantile(top, percent)].mean(axis=0)
+    low = float(colour.min())
+    return colour / low if low > 1e-6 else np.ones(3, np.float32)
+
+
 def _haze_weight(share: float, start: float, full: float) -> float:
     """How much of the black point to remove, from its share of the white: none below
     `start`, all above `full`, linear in between."""
@@ -158,26 +192,96 @@ def _to_srgb(linear: np.ndarray) -> np.ndarray:
 _LINEAR = _to_linear(np.arange(256, dtype=np.float64)).astype(np.float32)
 
 
-def light_table(image: np.ndarray, p: NormalizeLightParams) -> np.ndarray:
-    """The (1, 256, 3) lookup table that corrects this frame.
+def tile_bounds(size: int, tiles: int) -> list[tuple[int, int]]:
+    """`tiles` nearly equal [start, stop) spans covering 0..size."""
+    edges = np.linspace(0, size, min(tiles, size) + 1).round().astype(int)
+    return [(int(a), int(b)) for a, b in pairwise(edges)]
+
+
+def _lower_plane(xs: np.ndarray, ys: np.ndarray, values: np.ndarray,
+                 rounds: int = 3) -> np.ndarray:
+    """Coefficients (a, b, c) of a plane v = a + b x + c y under the lower half of the
+    points: refitted on the points at or below the previous fit, so cells holding only a
+    bright surface (a wall with nothing dark on it) do not lift the haze estimate."""
+    design = np.stack([np.ones_like(xs), xs, ys], axis=1)
+    keep = np.ones(len(values), bool)
+    coef = np.zeros(3)
+    for _ in range(rounds):
+        if keep.sum() < 3:
+            break
+        coef = np.linalg.lstsq(design[keep], values[keep], rcond=None)[0]
+        residual = values - design @ coef
+        keep = residual <= np.median(residual[keep])
+    return coef
+
+
+def black_levels(floor: np.ndarray, shape: tuple[int, int], step: int, darkest: float,
+                 p: NormalizeLightParams) -> np.ndarray:
+    """The black level of each tile (rows x cols), from the sample's darkest channels.
+
+    Haze thickens with distance, so a black point taken over the whole frame leaves the
+    far side hazy. Each of `black_cells` x `black_cells` cells gives its own low percentile
+    of the darkest channel; a plane fitted under them is the haze's trend, evaluated at
+    each tile's centre, and kept between the frame's level and `max_black_spread` above it
+    (a plane does not follow a surface, so it cannot saturate one patch)."""
+    rows, cols = (tile_bounds(n, p.tiles) for n in shape)
+    flat = np.full((len(rows), len(cols)), darkest)
+    if p.tiles == 1 or p.max_black_spread == 0:
+        return flat
+    height, width = (len(range(0, n, step)) for n in shape)
+    grid = floor.reshape(height, width)
+    xs, ys, values = [], [], []
+    for y0, y1 in tile_bounds(height, p.black_cells):
+        for x0, x1 in tile_bounds(width, p.black_cells):
+            cell = grid[y0:y1, x0:x1]
+            values.append(float(_quantile(cell, 2.0)))
+            xs.append((x0 + x1) / 2.0 * step)
+            ys.append((y0 + y1) / 2.0 * step)
+    a, b, c = _lower_plane(np.array(xs) / shape[1], np.array(ys) / shape[0], np.array(values))
+    centres_y = np.array([(r0 + r1) / 2.0 for r0, r1 in rows])[:, None] / shape[0]
+    centres_x = np.array([(c0 + c1) / 2.0 for c0, c1 in cols])[None, :] / shape[1]
+    plane = a + b * centres_x + c * centres_y
+    return np.clip(plane, darkest, darkest * (1.0 + p.max_black_spread))
+
+
+def light_tables(image: np.ndarray, p: NormalizeLightParams) -> tuple[np.ndarray, float]:
+    """The (rows, cols, 256, 3) lookup tables that correct this frame, one a tile, and the
+    haze's transmission: 1 less the removed black point's share of the white (1: clear).
 
     Haze adds light and a cast or an exposure multiplies it, in linear light, not in the
     camera's gamma-encoded values: subtracting a black point from code values would make
     every dark brown redder. So the sample is linearised, corrected there, and encoded back.
+    The black point may differ from tile to tile (haze thickening with distance); the white
+    balance and the exposure are the frame's.
     """
     step = p.sample_step_px
-    codes = image[::step, ::step].reshape(-1, 3)
+    shape = image.shape[:2]
+    sampled = image[::step, ::step]
+    codes = sampled.reshape(-1, 3)
     sample = _LINEAR[codes]
-    black = 0.0
+    rows, cols = (tile_bounds(n, p.tiles) for n in shape)
+    black = np.zeros((len(rows), len(cols), 3), np.float32)
+    transmission = 1.0
     if p.black_percentile > 0:
-        # One level for all channels, from the darkest channel of each pixel (haze lifts every
-        # channel by the airlight; per-channel minima would come from different objects and
-        # tint the result); the airlight's colour is left to the white balance.
+        # From the darkest channel of each pixel (haze lifts every channel by the airlight;
+        # per-channel minima would come from different objects and tint the result).
         white_raw = float(_quantile(sample, p.white_percentile, axis=0).min())
-        darkest = float(_quantile(_channel_min(sample), p.black_percentile))
-        black = min(darkest, p.max_black_share * white_raw) * _haze_weight(
-            darkest / max(white_raw, 1e-6), p.haze_from_share, p.haze_full_share)
-    lifted = np.maximum(sample - black, 0.0)
+        floor = _channel_min(sample)
+        darkest = float(_quantile(floor, p.black_percentile))
+        weight = _haze_weight(darkest / max(white_raw, 1e-6), p.haze_from_share,
+                              p.haze_full_share)
+        if weight > 0:
+            levels = np.minimum(black_levels(floor, shape, step, darkest, p),
+                                p.max_black_share * white_raw) * weight
+            tint = _airlight_tint(sample, p.black_percentile) if (
+                p.black_colour == "darkest") else np.ones(3, np.float32)
+            black = (levels[..., None] * tint[None, None, :]).astype(np.float32)
+            transmission = max(0.01, 1.0 - float(levels.mean()) / max(white_raw, 1e-6))
+    # Each sample pixel loses its own tile's black.
+    tile_of_row = np.searchsorted([r1 for _, r1 in rows], np.arange(0, shape[0], step), "right")
+    tile_of_col = np.searchsorted([c1 for _, c1 in cols], np.arange(0, shape[1], step), "right")
+    sample_black = black[tile_of_row[:, None], tile_of_col[None, :]].reshape(-1, 3)
+    lifted = np.maximum(sample - sample_black, 0.0)
     if p.balance == "none":
         gains = np.ones(3, np.float32)
     else:
@@ -191,8 +295,9 @@ def light_table(image: np.ndarray, p: NormalizeLightParams) -> np.ndarray:
     brightest = _channel_max(lifted * gains)
     white = max(float(_quantile(brightest, p.white_percentile)), 1e-4)
     gain = min(float(_LINEAR[p.white_level]) / white, p.max_gain)
-    table = _to_srgb((_LINEAR[:, None] - black) * (gains * gain)[None, :])
-    return np.clip(table + 0.5, 0, 255).astype(np.uint8).reshape(1, 256, 3)
+    tables = _to_srgb((_LINEAR[None, None, :, None] - black[:, :, None, :])
+                      * (gains * gain)[None, None, None, :])
+    return np.clip(tables + 0.5, 0, 255).astype(np.uint8), transmission
 
 
 @register
@@ -201,12 +306,17 @@ class NormalizeLight(Stage):
     summary = "Per-frame black point, white balance and exposure, applied as one lookup table."
     Params = NormalizeLightParams
     reads = ("image",)
-    writes = ("image",)
+    writes = ("image", "transmission")
     concurrent = True
 
     def process(self, ctx: FrameContext) -> None:
-        table = light_table(ctx.image, self.params)[0]
-        # One single-channel table per plane is faster than OpenCV's three-channel LUT.
-        planes = cv2.split(ctx.image)
-        ctx.image = cv2.merge([cv2.LUT(plane, np.ascontiguousarray(table[:, i]))
-                               for i, plane in enumerate(planes)])
+        image = ctx.image
+        tables, ctx.transmission = light_tables(image, self.params)
+        out = np.empty_like(image)
+        # Each tile through its own three-channel table, written in place: as fast as one
+        # table per plane with a split and a merge, which the tiles would need per tile.
+        for i, (y0, y1) in enumerate(tile_bounds(image.shape[0], tables.shape[0])):
+            for j, (x0, x1) in enumerate(tile_bounds(image.shape[1], tables.shape[1])):
+                cv2.LUT(image[y0:y1, x0:x1], tables[i, j].reshape(256, 1, 3),
+                        dst=out[y0:y1, x0:x1])
+        ctx.image = out
