@@ -4,9 +4,9 @@ the facades, and the speed of both red pipelines, in one run.
     python benchmarks/field_accuracy.py [--frames 54] [--rounds 3] [--seeds all]
 
 Red obstacle: samples/render_field.py renders every condition (colour casts, haze, dark,
-bright, exposure drift, motion blur, far, far at crf 30-36) from three groups of seeds: the
-seeds the default's parameters were tuned on, and two held-out groups never looked at while
-tuning, reported separately. Clips are cached in benchmarks/out/field/. Both pipelines run
+bright, exposure drift, motion blur, far, far at crf 30-36) from five groups of seeds: the
+seeds the default's parameters were tuned on, and groups held out of that tuning, each
+scored and reported separately (see SEED_GROUPS for which were looked at when). Clips are cached in benchmarks/out/field/. Both pipelines run
 on the same decoded frames. Per condition and seed group it prints:
 
 - recall: frames with the obstacle where a detection's centre lies in the truth box (grown
@@ -58,13 +58,16 @@ OUT = REPO / "benchmarks" / "out"
 #: Seeds the default's thresholds were chosen on, and seeds kept out of that choice. The
 #: held-out seeds scored the first robust default and the fresh ones the second; both were
 #: then looked at (the strong saturation bound went from 170 to 160 after the held-out blue
-#: cast), so the final seeds, rendered after the last change, are the untouched check.
+#: cast), so the final seeds, rendered after that change, were the untouched check. The haze
+#: round (haze varied across the frame, the haze rules) was tuned on 11-19 (haze only), and
+#: the untouched seeds 401-403 were rendered and scored once at its end.
 TUNING_SEEDS = (11, 12, 13)
 HELD_OUT_SEEDS = (101, 102, 103)
 FRESH_SEEDS = (201, 202, 203)
 FINAL_SEEDS = (301, 302, 303)
+UNTOUCHED_SEEDS = (401, 402, 403)
 SEED_GROUPS = {"tuning": TUNING_SEEDS, "held-out": HELD_OUT_SEEDS, "fresh": FRESH_SEEDS,
-               "final": FINAL_SEEDS}
+               "final": FINAL_SEEDS, "untouched": UNTOUCHED_SEEDS}
 RED_PIPELINES = ("red-obstacle-paper", "red-obstacle")
 ENTRY_PIPELINES = ("entry-points-paper", "entry-points")
 HIT_MARGIN_PX = 2.0
@@ -259,9 +262,9 @@ def main(argv: list[str] | None = None) -> int:
     render_field = load_script("render_field", REPO / "samples")
     conditions = [c for c in render_field.CONDITIONS
                   if not args.conditions or c.name in args.conditions]
-    print(f"{os.cpu_count()} cores, OpenCV {cv2.__version__}; tuning seeds {TUNING_SEEDS}, "
-          f"held-out seeds {HELD_OUT_SEEDS}, fresh seeds {FRESH_SEEDS}, final seeds "
-          f"{FINAL_SEEDS}, {args.frames} frames a clip")
+    print(f"{os.cpu_count()} cores, OpenCV {cv2.__version__}; "
+          + ", ".join(f"{name} seeds {seeds}" for name, seeds in SEED_GROUPS.items())
+          + f", {args.frames} frames a clip")
     if "red" not in args.skip:
         groups = tuple(SEED_GROUPS) if args.seeds == "all" else (args.seeds,)
         results = red_accuracy(args.frames, conditions, groups)

@@ -1,19 +1,23 @@
 # The default pipeline of `aerovis detect`: seed 000's red obstacle, made to hold in the field.
 #   normalize_light   undoes the frame's colour cast, haze and exposure (one lookup table);
-#                     a wall blown out to white votes for neutral light, and a black point
-#                     that is only a dark surface (under 8 % of the white) is not removed;
+#                     a wall blown out to white votes for neutral light, a black point that
+#                     is only a dark surface (under 8 % of the white) is not removed, and
+#                     haze is removed in the airlight's colour (that of the darkest pixels:
+#                     bluish or warm), with its transmission t passed on;
 #   hsv_hysteresis    starts regions at clearly red pixels (saturation 160 and up, value 90
 #                     and up, hue within -10..+3 of red) and grows them into reddish
 #                     neighbours (at most 4 px), so a shaded or blurred edge stays, and drops
-#                     regions less than 40 % clearly red (brick, wood, skin, pink);
+#                     regions less than 40 % clearly red (brick, wood, skin, pink), under
+#                     haze up to 50 % (at t 0.5 or less: dehazing stretched the noise);
 #   morphology        a 3x3 opening removes one-pixel seams that compression leaves between
 #                     pink and gray;
 #   contours          every region, so a fragment cannot push the obstacle out;
 #   enclosing_circle  the size rule follows the frame: radius above 0.25 % of the width
 #                     (3.2 px at 1280x720) instead of the seed's fixed 10 px;
 #   solid_regions     drops regions filling less than 35 % of their enclosing circle (seams,
-#                     slivers of salmon or pink patches, bricks lit up by dehazing), then keeps
-#                     the largest.
+#                     slivers of salmon or pink patches, bricks lit up by dehazing) and, under
+#                     haze, regions under 40 x (1/t^2 - 1) px (a single brick: 160 px at
+#                     t 0.45, nothing when clear), then keeps the largest.
 # benchmarks/field_accuracy.py measures it against red-obstacle-paper under field conditions.
 version: 1
 name: red-obstacle

@@ -1,18 +1,26 @@
 """`normalize_light`: undo the frame's colour cast, haze and exposure before colour masks.
 
-Inputs: image. Outputs: image (a corrected copy; the decoded frame is left untouched).
+Inputs: image. Outputs: image (a corrected copy; the decoded frame is left untouched) and
+transmission (how much of the scene's light came through the haze, 1 when clear).
 A fixed hue band is only as good as the light: a blue cast pulls red towards magenta, warm
 tungsten light pushes orange and skin into red, haze washes saturation out and a dark frame
 leaves too little of it to threshold. This stage estimates, per frame and from a sparse
-sample of pixels, a black point per channel (haze and flare lift every channel), the
-illuminant (white balance) and the exposure, and applies all three as one lookup table:
-
+sample of pixels, a black point (haze and flare lift every channel), the illuminant (white
+balance) and the exposure, and applies all three as lookup tables (one, or one a tile).
 All three act on linear light (the sRGB curve undone), where haze adds and light multiplies:
 - black point: a low percentile of each pixel's darkest channel (haze lifts all channels),
-  capped at `max_black_share` of the white. Only haze is removed: a black point under
-  `haze_from_share` of the white is the scene's darkest surface (a brick, a wood floor in a
-  bright room), and removing it would saturate that surface into something as red as the
-  obstacle; above `haze_full_share` it is removed in full, in between in part;
+  capped at `max_black_share` of the white. Haze is I = J t + A (1 - t): the black point is
+  the airlight A (1 - t), and its share of the white gives the transmission t the later
+  stages read (dehazing stretches noise by 1/t). `black_colour: darkest` removes it in the
+  airlight's colour, that of the frame's darkest pixels (bluish haze, warm smog: one gray
+  level leaves that colour on a red, which turns orange or magenta); `tiles` sets it per
+  tile, on a plane fitted under the darkest pixels of `black_cells` cells, for haze that
+  thickens with distance across the frame (off by default: on the field renders it
+  dehazed brick patches into deep reds more than it brought obstacles back). Only haze is
+  removed: a black point under `haze_from_share` of the white is the scene's darkest surface
+  (a brick, a wood floor in a bright room), and removing it would saturate that surface into
+  something as red as the obstacle; above `haze_full_share` it is removed in full, in
+  between in part;
 - illuminant: the mean of the frame's least saturated `gray_share` of unclipped pixels
   (`gray_pixels`: under a cast they carry the cast, in a scene of lawn and sky they are the
   sky and the concrete, so the lawn does not tint the estimate as it tints gray world), or
@@ -303,7 +311,8 @@ def light_tables(image: np.ndarray, p: NormalizeLightParams) -> tuple[np.ndarray
 @register
 class NormalizeLight(Stage):
     name = "normalize_light"
-    summary = "Per-frame black point, white balance and exposure, applied as one lookup table."
+    summary = ("Per-frame black point (haze, in its colour, per tile), white balance and "
+               "exposure as lookup tables; estimates the haze's transmission.")
     Params = NormalizeLightParams
     reads = ("image",)
     writes = ("image", "transmission")
