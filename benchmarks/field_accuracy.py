@@ -6,8 +6,9 @@ the facades, and the speed of both red pipelines, in one run.
 Red obstacle: samples/render_field.py renders every condition (colour casts, haze, dark,
 bright, exposure drift, motion blur, far, far at crf 30-36) from five groups of seeds: the
 seeds the default's parameters were tuned on, and groups held out of that tuning, each
-scored and reported separately (see SEED_GROUPS for which were looked at when). Clips are cached in benchmarks/out/field/. Both pipelines run
-on the same decoded frames. Per condition and seed group it prints:
+scored and reported separately (see SEED_GROUPS for which were looked at when). Clips are
+cached in benchmarks/out/field/. Both pipelines run on the same decoded frames. Per
+condition and seed group it prints:
 
 - recall: frames with the obstacle where a detection's centre lies in the truth box (grown
   by 2 px);
@@ -19,8 +20,9 @@ Entry points: samples/render_facades.py's `render_facades(folder)` renders the f
 temporary folder and benchmarks/entry_points.py's `evaluate(pipeline, rows)` scores each
 entry-point pipeline on them (recall, window/hole accuracy, area error, false detections).
 
-Speed: frames/s of a bare OpenCV loop running seed 000's algorithm, `red-obstacle-paper` and
-`red-obstacle` through aerovis's runner (decoding on its reader thread, JSON lines to
+Speed: frames/s of a bare OpenCV loop running seed 000's algorithm, `red-obstacle-paper`,
+`red-obstacle` and any `--speed-also` pipeline file (red-obstacle-before-haze.yaml: the default
+before its haze settings) through aerovis's runner (decoding on its reader thread, JSON lines to
 /dev/null) on the same 1280x720 clip, alternating rounds, medians; and the ratio of the
 default to the paper pipeline (goal: >= 0.6).
 """
@@ -219,15 +221,17 @@ def pipeline_run(pipeline: str, path: Path) -> int:
     return stats.frames
 
 
-def speed(frames: int, rounds: int) -> dict[str, float]:
-    """Median frames/s of the bare loop and both red pipelines, alternating rounds."""
+def speed(frames: int, rounds: int, also: Sequence[Path] = ()) -> dict[str, float]:
+    """Median frames/s of the bare loop, both red pipelines and any `also` pipeline files,
+    alternating rounds."""
     path = speed_clip(frames)
-    runs: dict[str, list[float]] = {"bare OpenCV loop (seed 000)": [],
-                                    **{p: [] for p in RED_PIPELINES}}
+    bare = "bare OpenCV loop (seed 000)"
+    pipelines = {**{p: p for p in RED_PIPELINES}, **{f.name: str(f) for f in also}}
+    runs: dict[str, list[float]] = {bare: [], **{name: [] for name in pipelines}}
     for _ in range(rounds):
         for name in runs:
             started = time.perf_counter()
-            done = bare_loop(path) if name not in RED_PIPELINES else pipeline_run(name, path)
+            done = bare_loop(path) if name == bare else pipeline_run(pipelines[name], path)
             runs[name].append(done / (time.perf_counter() - started))
     return {name: round(statistics.median(rates), 1) for name, rates in runs.items()}
 
@@ -258,6 +262,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", choices=[*SEED_GROUPS, "all"], default="all",
                         help="which seed group to score (all: every group)")
     parser.add_argument("--skip", nargs="*", default=[], choices=["red", "entry", "speed"])
+    parser.add_argument("--speed-also", nargs="*", type=Path, default=[],
+                        help="pipeline files to time too (e.g. an earlier default), "
+                        "each with its ratio to red-obstacle-paper")
     args = parser.parse_args(argv)
     render_field = load_script("render_field", REPO / "samples")
     conditions = [c for c in render_field.CONDITIONS
@@ -275,13 +282,16 @@ def main(argv: list[str] | None = None) -> int:
         for result in entry_accuracy():
             print("  " + json.dumps(result))
     if "speed" not in args.skip:
-        rates = speed(args.speed_frames, args.rounds)
+        rates = speed(args.speed_frames, args.rounds, args.speed_also)
         print(f"\nframes/s on a 1280x720 clip ({args.speed_frames} frames, median of "
               f"{args.rounds} rounds)")
         for name, rate in rates.items():
             print(f"  {name:<30} {rate:8.1f}")
         ratio = rates["red-obstacle"] / rates["red-obstacle-paper"]
         print(f"  red-obstacle / red-obstacle-paper: {ratio:.2f} (goal >= 0.6)")
+        for extra in args.speed_also:
+            print(f"  {extra.name} / red-obstacle-paper: "
+                  f"{rates[extra.name] / rates['red-obstacle-paper']:.2f}")
     return 0
 
 
