@@ -21,10 +21,11 @@ temporary folder and benchmarks/entry_points.py's `evaluate(pipeline, rows)` sco
 entry-point pipeline on them (recall, window/hole accuracy, area error, false detections).
 
 Speed: frames/s of a bare OpenCV loop running seed 000's algorithm, `red-obstacle-paper`,
-`red-obstacle` and any `--speed-also` pipeline file (red-obstacle-before-haze.yaml: the default
-before its haze settings) through aerovis's runner (decoding on its reader thread, JSON lines to
-/dev/null) on the same 1280x720 clip, alternating rounds, medians; and the ratio of the
-default to the paper pipeline (goal: >= 0.6).
+`red-obstacle` and any `--also` pipeline file (red-obstacle-before-haze.yaml: the default
+before its haze settings; `--also` files are scored for accuracy too) through aerovis's
+runner (decoding on its reader thread, JSON lines to /dev/null) on the same 1280x720 clip,
+alternating rounds, medians; and the ratio of each to the paper pipeline (goal for the
+default: >= 0.6).
 """
 
 from __future__ import annotations
@@ -68,8 +69,12 @@ HELD_OUT_SEEDS = (101, 102, 103)
 FRESH_SEEDS = (201, 202, 203)
 FINAL_SEEDS = (301, 302, 303)
 UNTOUCHED_SEEDS = (401, 402, 403)
+#: More seeds the haze settings were tuned on (with 11-13; `--seeds haze-tuning`, not in `all`).
+HAZE_TUNING_SEEDS = (14, 15, 16, 17, 18, 19)
 SEED_GROUPS = {"tuning": TUNING_SEEDS, "held-out": HELD_OUT_SEEDS, "fresh": FRESH_SEEDS,
-               "final": FINAL_SEEDS, "untouched": UNTOUCHED_SEEDS}
+               "final": FINAL_SEEDS, "untouched": UNTOUCHED_SEEDS,
+               "haze-tuning": HAZE_TUNING_SEEDS}
+ALL_GROUPS = ("tuning", "held-out", "fresh", "final", "untouched")
 RED_PIPELINES = ("red-obstacle-paper", "red-obstacle")
 ENTRY_PIPELINES = ("entry-points-paper", "entry-points")
 HIT_MARGIN_PX = 2.0
@@ -152,17 +157,22 @@ def score_clip(path: Path, truth: list[dict[str, Any]], runners: dict[str, Pipel
             scores[name].add(row, runner.process(frame))
 
 
-def red_accuracy(frames: int, conditions: Sequence[Any],
-                 groups: Sequence[str]) -> list[dict[str, Any]]:
+def red_pipelines(also: Sequence[Path] = ()) -> dict[str, str]:
+    """Column name -> pipeline (a shipped name or a file) of both red pipelines and `also`."""
+    return {**{p: p for p in RED_PIPELINES}, **{f.name: str(f) for f in also}}
+
+
+def red_accuracy(frames: int, conditions: Sequence[Any], groups: Sequence[str],
+                 also: Sequence[Path] = ()) -> list[dict[str, Any]]:
     """One result row per condition, seed group and pipeline."""
     render_field = load_script("render_field", REPO / "samples")
     results = []
     for condition in conditions:
         for group in groups:
             seeds = SEED_GROUPS[group]
-            runners = {p: PipelineRunner(load_pipeline_file(resolve_pipeline(p)))
-                       for p in RED_PIPELINES}
-            scores = {p: Score() for p in RED_PIPELINES}
+            runners = {name: PipelineRunner(load_pipeline_file(resolve_pipeline(pipeline)))
+                       for name, pipeline in red_pipelines(also).items()}
+            scores = {name: Score() for name in runners}
             for seed in seeds:
                 path, truth = field_clip(render_field, condition, seed, frames)
                 score_clip(path, truth, runners, scores)
@@ -226,7 +236,7 @@ def speed(frames: int, rounds: int, also: Sequence[Path] = ()) -> dict[str, floa
     alternating rounds."""
     path = speed_clip(frames)
     bare = "bare OpenCV loop (seed 000)"
-    pipelines = {**{p: p for p in RED_PIPELINES}, **{f.name: str(f) for f in also}}
+    pipelines = red_pipelines(also)
     runs: dict[str, list[float]] = {bare: [], **{name: [] for name in pipelines}}
     for _ in range(rounds):
         for name in runs:
@@ -236,10 +246,11 @@ def speed(frames: int, rounds: int, also: Sequence[Path] = ()) -> dict[str, floa
     return {name: round(statistics.median(rates), 1) for name, rates in runs.items()}
 
 
-def markdown_table(results: list[dict[str, Any]], groups: Sequence[str]) -> str:
+def markdown_table(results: list[dict[str, Any]], groups: Sequence[str],
+                   also: Sequence[Path] = ()) -> str:
     """Recall / false obstacles / centre error, a column per pipeline and seed group."""
     conditions = list(dict.fromkeys(r["condition"] for r in results))
-    columns = [(p, g) for p in RED_PIPELINES for g in groups]
+    columns = [(p, g) for p in red_pipelines(also) for g in groups]
     lines = ["| condition | " + " | ".join(f"{p} ({g})" for p, g in columns) + " |",
              "|---" * (len(columns) + 1) + "|"]
     for condition in conditions:
@@ -262,9 +273,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", choices=[*SEED_GROUPS, "all"], default="all",
                         help="which seed group to score (all: every group)")
     parser.add_argument("--skip", nargs="*", default=[], choices=["red", "entry", "speed"])
-    parser.add_argument("--speed-also", nargs="*", type=Path, default=[],
-                        help="pipeline files to time too (e.g. an earlier default), "
-                        "each with its ratio to red-obstacle-paper")
+    parser.add_argument("--also", nargs="*", type=Path, default=[],
+                        help="pipeline files to score and time too (e.g. an earlier default, "
+                        "benchmarks/red-obstacle-before-haze.yaml)")
     args = parser.parse_args(argv)
     render_field = load_script("render_field", REPO / "samples")
     conditions = [c for c in render_field.CONDITIONS
@@ -273,23 +284,23 @@ def main(argv: list[str] | None = None) -> int:
           + ", ".join(f"{name} seeds {seeds}" for name, seeds in SEED_GROUPS.items())
           + f", {args.frames} frames a clip")
     if "red" not in args.skip:
-        groups = tuple(SEED_GROUPS) if args.seeds == "all" else (args.seeds,)
-        results = red_accuracy(args.frames, conditions, groups)
+        groups = ALL_GROUPS if args.seeds == "all" else (args.seeds,)
+        results = red_accuracy(args.frames, conditions, groups, args.also)
         print("\nrecall / false obstacles (share of frames without one) / centre error median px")
-        print(markdown_table(results, groups))
+        print(markdown_table(results, groups, args.also))
     if "entry" not in args.skip:
         print("\nentry points on the rendered facades")
         for result in entry_accuracy():
             print("  " + json.dumps(result))
     if "speed" not in args.skip:
-        rates = speed(args.speed_frames, args.rounds, args.speed_also)
+        rates = speed(args.speed_frames, args.rounds, args.also)
         print(f"\nframes/s on a 1280x720 clip ({args.speed_frames} frames, median of "
               f"{args.rounds} rounds)")
         for name, rate in rates.items():
             print(f"  {name:<30} {rate:8.1f}")
         ratio = rates["red-obstacle"] / rates["red-obstacle-paper"]
         print(f"  red-obstacle / red-obstacle-paper: {ratio:.2f} (goal >= 0.6)")
-        for extra in args.speed_also:
+        for extra in args.also:
             print(f"  {extra.name} / red-obstacle-paper: "
                   f"{rates[extra.name] / rates['red-obstacle-paper']:.2f}")
     return 0

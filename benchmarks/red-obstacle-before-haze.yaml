@@ -1,5 +1,5 @@
 # The default red-obstacle before the haze round of 2026-12-15 (one gray black point, no haze
-# rules), kept to time and score against: benchmarks/field_accuracy.py --speed-also FILE.
+# rules), kept to time and score against: benchmarks/field_accuracy.py --also FILE.
 # The default pipeline of `aerovis detect`: seed 000's red obstacle, made to hold in the field.
 #   normalize_light   undoes the frame's colour cast, haze and exposure (one lookup table);
 #                     a wall blown out to white votes for neutral light, and a black point
