@@ -67,7 +67,8 @@ class RunSettings:
         thread; decoding inline, one FFmpeg thread, no OpenCV threads, so the worker uses one
         core and no more (a reader thread gains nothing on one core, see
         benchmarks/batch.py's `--only w`). More cores (fewer tasks than `--jobs`): the plain
-        `aerovis detect` plan, a reader thread and one stage thread per core."""
+        `aerovis detect` plan, one stage thread per core, which decode too (a reader thread
+        only for a pipeline without concurrent stages)."""
         if cores <= 1:
             return replace(self, opencv_threads=1, stage_threads=0, read_ahead_frames=0,
                            decoder_threads=1)
