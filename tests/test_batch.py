@@ -328,7 +328,7 @@ BAD = [
      "cannot create --out-dir"),
     ("--out-dir read-only", ["{clip}", "--out-dir", "/proc/self"], 3, "is not writable"),
     ("--jobs -1", ["{clip}", "--out-dir", "o", "--jobs", "-1"], 2,
-     "--jobs must be a number of workers, 0 or more"),
+     "--jobs must be a number of cores, 0 or more"),
     ("--jobs word", ["{clip}", "--out-dir", "o", "--jobs", "many"], 2, "--jobs must be"),
     ("--chunk-frames 0", ["{clip}", "--out-dir", "o", "--chunk-frames", "0"], 2,
      "--chunk-frames must be at least 1"),

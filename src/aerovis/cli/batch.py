@@ -34,8 +34,8 @@ def parse_jobs(text: str) -> int:
     except ValueError:
         jobs = -1
     if jobs < 0:
-        raise UsageError(f"--jobs must be a number of workers, 0 or more, or auto (got {text!r})",
-                         "e.g. --jobs 4, or --jobs auto for one per core")
+        raise UsageError(f"--jobs must be a number of cores, 0 or more, or auto (got {text!r})",
+                         "e.g. --jobs 4, or --jobs auto for every core")
     return jobs or available_cores()
 
 
