@@ -37,7 +37,6 @@ from pathlib import Path
 
 import av
 import cv2
-import numpy as np
 
 from aerovis.allocator import keep_freed_buffers
 from aerovis.pipeline.loader import load_pipeline_file
@@ -53,14 +52,13 @@ from aerovis.sources.video import VideoSource
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from detect_throughput import _PEAK_WRAPPER, render_clip
+from seed000_loop import red_mask
 
 SCRATCH = Path(tempfile.gettempdir())
 
 
 def bare_loop_annotated(path: Path) -> int:
     """Detect, draw and encode inline, as a hand-written OpenCV + PyAV script would."""
-    lower, upper = np.array([0, 100, 20], np.uint8), np.array([5, 255, 255], np.uint8)
-    lower1, upper1 = np.array([175, 100, 20], np.uint8), np.array([179, 255, 255], np.uint8)
     capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
     out = SCRATCH / "aerovis-bench-bare.mp4"
     container = av.open(str(out), mode="w", format="mp4")
@@ -71,10 +69,8 @@ def bare_loop_annotated(path: Path) -> int:
         ok, image = capture.read()
         if not ok:
             break
-        hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
-        mask = cv2.add(cv2.inRange(hsv, lower, upper), cv2.inRange(hsv, lower1, upper1))
-        mask = cv2.dilate(cv2.erode(mask, None, iterations=2), None, iterations=2)
-        cnts = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)[-2]
+        cnts = cv2.findContours(red_mask(image), cv2.RETR_EXTERNAL,
+                                cv2.CHAIN_APPROX_SIMPLE)[-2]
         if cnts:
             c = max(cnts, key=cv2.contourArea)
             (x, y), radius = cv2.minEnclosingCircle(c)

@@ -43,8 +43,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 import cv2
-import numpy as np
 import yaml
+from seed000_loop import largest_red
 
 from aerovis.allocator import keep_freed_buffers
 from aerovis.batch.chunks import auto_chunk_frames
@@ -117,8 +117,6 @@ def long_clip(frames: int) -> Path:
 def bare_loop(path: str, decoder_threads: int | None = None) -> int:
     """Decode and seed 000's algorithm, inline, as a hand-written script would (FFmpeg's own
     choice of decoder threads unless told)."""
-    lower, upper = np.array([0, 100, 20], np.uint8), np.array([5, 255, 255], np.uint8)
-    lower1, upper1 = np.array([175, 100, 20], np.uint8), np.array([179, 255, 255], np.uint8)
     params = [] if decoder_threads is None else [cv2.CAP_PROP_N_THREADS, decoder_threads]
     capture = cv2.VideoCapture(path, cv2.CAP_FFMPEG, params)
     count = 0
@@ -126,14 +124,7 @@ def bare_loop(path: str, decoder_threads: int | None = None) -> int:
         ok, image = capture.read()
         if not ok:
             break
-        hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
-        mask = cv2.add(cv2.inRange(hsv, lower, upper), cv2.inRange(hsv, lower1, upper1))
-        mask = cv2.dilate(cv2.erode(mask, None, iterations=2), None, iterations=2)
-        contours = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)[-2]
-        if contours:
-            largest = max(contours, key=cv2.contourArea)
-            cv2.minEnclosingCircle(largest)
-            cv2.moments(largest)
+        largest_red(image)
         count += 1
     return count
 

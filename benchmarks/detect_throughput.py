@@ -26,7 +26,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import cv2
-import numpy as np
+from seed000_loop import largest_red
 
 from aerovis.allocator import keep_freed_buffers
 from aerovis.pipeline.loader import load_pipeline_file
@@ -66,22 +66,13 @@ def decode_only(path: Path) -> int:
 
 def bare_loop(path: Path) -> int:
     """Seed 000's callback per frame, inline, as a hand-written OpenCV script would do it."""
-    lower, upper = np.array([0, 100, 20], np.uint8), np.array([5, 255, 255], np.uint8)
-    lower1, upper1 = np.array([175, 100, 20], np.uint8), np.array([179, 255, 255], np.uint8)
     capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
     count = 0
     while True:
         ok, image = capture.read()
         if not ok:
             break
-        hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
-        mask = cv2.add(cv2.inRange(hsv, lower, upper), cv2.inRange(hsv, lower1, upper1))
-        mask = cv2.dilate(cv2.erode(mask, None, iterations=2), None, iterations=2)
-        cnts = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)[-2]
-        if cnts:
-            c = max(cnts, key=cv2.contourArea)
-            cv2.minEnclosingCircle(c)
-            cv2.moments(c)
+        largest_red(image)
         count += 1
     return count
 

@@ -46,6 +46,7 @@ from types import ModuleType
 from typing import Any
 
 import cv2
+from seed000_loop import largest_red
 
 from aerovis.frame import Frame
 from aerovis.pipeline.loader import load_pipeline_file
@@ -207,20 +208,12 @@ def speed_clip(frames: int) -> Path:
 def bare_loop(path: Path) -> int:
     """Seed 000's algorithm inline in an OpenCV loop: the reference for both pipelines."""
     capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
-    ranges = [((0, 100, 20), (5, 255, 255)), ((175, 100, 20), (179, 255, 255))]
     count = 0
     while True:
         ok, image = capture.read()
         if not ok:
             return count
-        hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
-        mask = cv2.add(*(cv2.inRange(hsv, lo, hi) for lo, hi in ranges))
-        mask = cv2.dilate(cv2.erode(mask, None, iterations=2), None, iterations=2)
-        contours = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)[-2]
-        if contours:
-            largest = max(contours, key=cv2.contourArea)
-            cv2.minEnclosingCircle(largest)
-            cv2.moments(largest)
+        largest_red(image)
         count += 1
 
 

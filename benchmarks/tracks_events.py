@@ -37,8 +37,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 import cv2
-import numpy as np
 import yaml
+from seed000_loop import red_mask
 
 from aerovis.pipeline.loader import PipelineSpec, load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
@@ -69,18 +69,13 @@ def render_clip(frames: int) -> Path:
 
 
 def bare_loop(path: Path) -> int:
-    lower, upper = np.array([0, 100, 20], np.uint8), np.array([5, 255, 255], np.uint8)
-    lower1, upper1 = np.array([175, 100, 20], np.uint8), np.array([179, 255, 255], np.uint8)
-    kernel = np.ones((3, 3), np.uint8)
     capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
     count = 0
     while True:
         ok, image = capture.read()
         if not ok:
             break
-        hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
-        mask = cv2.inRange(hsv, lower, upper) | cv2.inRange(hsv, lower1, upper1)
-        mask = cv2.dilate(cv2.erode(mask, kernel, iterations=2), kernel, iterations=2)
+        mask = red_mask(image)
         for contour in cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)[-2]:
             cv2.contourArea(contour)
             cv2.boundingRect(contour)

@@ -18,8 +18,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import cv2
-import numpy as np
+from seed000_loop import largest_red
 
 from aerovis.evaluation.records import read_records
 from aerovis.pipeline.loader import load_pipeline_file
@@ -38,18 +37,9 @@ TRUTH = REPO / "samples" / "truth" / "red-obstacle.jsonl"
 
 def bare_loop(store: FrameStore) -> int:
     """Seed 000's callback over the stored frames, inline."""
-    lower, upper = np.array([0, 100, 20], np.uint8), np.array([5, 255, 255], np.uint8)
-    lower1, upper1 = np.array([175, 100, 20], np.uint8), np.array([179, 255, 255], np.uint8)
     count = 0
     for _, frame in store.frames():
-        hsv = cv2.cvtColor(frame.image, cv2.COLOR_BGR2HSV)
-        mask = cv2.add(cv2.inRange(hsv, lower, upper), cv2.inRange(hsv, lower1, upper1))
-        mask = cv2.dilate(cv2.erode(mask, None, iterations=2), None, iterations=2)
-        cnts = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)[-2]
-        if cnts:
-            c = max(cnts, key=cv2.contourArea)
-            cv2.minEnclosingCircle(c)
-            cv2.moments(c)
+        largest_red(frame.image)
         count += 1
     return count
 
