@@ -23,10 +23,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from aerovis.errors import InputError
 from aerovis.frame import Frame
 from aerovis.sources.base import FrameSelection
-from aerovis.sources.video import DECODER_THREADS, VideoSource
+from aerovis.sources.video import VideoSource, open_video
 
 #: What identifies a decoded frame for the boundary check: pixel digest and time (ms).
 FrameMark = tuple[str, float]
@@ -103,16 +102,15 @@ class PieceSource(VideoSource):
         self.tail: FrameMark | None = None
 
     def __iter__(self) -> Iterator[Frame]:
-        threads = DECODER_THREADS if self.decoder_threads is None else self.decoder_threads
-        capture = cv2.VideoCapture(str(self.path), cv2.CAP_FFMPEG,
-                                   [cv2.CAP_PROP_N_THREADS, threads])
-        if not capture.isOpened():
-            capture.release()
-            raise InputError(f"{self.name}: cannot be opened as a video",
-                             "check that it is a complete video file FFmpeg can read")
-        piece, selection = self.piece, self.selection
+        capture = open_video(self.path, self.name, self.decoder_threads)
+        piece = self.piece
         index = emitted = 0
         reachable = True
+
+        def mark_tail(frame: Frame) -> None:
+            if piece.end is not None and frame.index + 1 == piece.end:
+                self.tail = mark(frame.image, capture)
+
         try:
             if piece.index > 0:  # the first piece decodes from the start, as a plain run does
                 capture.set(cv2.CAP_PROP_POS_FRAMES, piece.first - 1)
@@ -122,31 +120,13 @@ class PieceSource(VideoSource):
                     self.head = mark(image, capture)
                 else:  # at or past the end: nothing of this piece
                     index, reachable = piece.first - 1, False
-            while reachable and not selection.done(emitted):
-                if not selection.wants(index):
-                    if not capture.grab():
-                        break
-                    index += 1
-                    continue
-                ok, image = capture.read()
-                if not ok:
-                    break
-                seconds = capture.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
-                yield Frame(source=self.name, index=index, t=seconds, image=image)
-                emitted += 1
-                index += 1
-                if piece.end is not None and index == piece.end:
-                    self.tail = mark(image, capture)
-            if piece.end is not None and selection.done(emitted) and self.tail is None:
+            if reachable:
+                index, emitted = yield from self._read(capture, index, after=mark_tail)
+            if piece.end is not None and self.selection.done(emitted) and self.tail is None:
                 self._read_tail(capture, index)
         finally:
             capture.release()
-        if not selection.done(emitted) and self._looks_truncated(index):
-            raise InputError(
-                f"{self.name}: the video ended after {index} of its {self.frame_count} frames "
-                "(truncated or corrupt)",
-                "the records up to there are complete; re-copy or re-encode the file",
-            )
+        self._check_complete(index, emitted)
 
     def _read_tail(self, capture: cv2.VideoCapture, index: int) -> None:
         """Decode on to the range's last frame (skipped by --stride) for the boundary check."""

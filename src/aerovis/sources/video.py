@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Generator, Iterator
 from pathlib import Path
 
 import cv2
@@ -34,7 +34,9 @@ def is_video_path(path: Path) -> bool:
 DECODER_THREADS = 1
 
 
-def _open(path: Path, name: str, decoder_threads: int | None = None) -> cv2.VideoCapture:
+def open_video(path: Path, name: str, decoder_threads: int | None = None) -> cv2.VideoCapture:
+    """`path` through OpenCV's FFmpeg backend with `decoder_threads` (None: DECODER_THREADS);
+    a file FFmpeg cannot open is an `InputError`."""
     threads = DECODER_THREADS if decoder_threads is None else decoder_threads
     capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG, [cv2.CAP_PROP_N_THREADS, threads])
     if not capture.isOpened():
@@ -58,7 +60,7 @@ class VideoSource:
         self.decoder_threads = decoder_threads
         self.name = name or str(path)
         self.selection = selection
-        probe = _open(path, self.name)
+        probe = open_video(path, self.name)
         self.frame_count = max(int(probe.get(cv2.CAP_PROP_FRAME_COUNT)), 0)
         probe.release()
 
@@ -66,26 +68,43 @@ class VideoSource:
         return self.selection.count(self.frame_count) if self.frame_count else None
 
     def __iter__(self) -> Iterator[Frame]:
-        capture = _open(self.path, self.name, self.decoder_threads)
-        selection = self.selection
-        index = emitted = 0
+        capture = open_video(self.path, self.name, self.decoder_threads)
         try:
-            while not selection.done(emitted):
-                if not selection.wants(index):
-                    if not capture.grab():
-                        break
-                    index += 1
-                    continue
-                ok, image = capture.read()
-                if not ok:
-                    break
-                seconds = capture.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
-                yield Frame(source=self.name, index=index, t=seconds, image=image)
-                emitted += 1
-                index += 1
+            index, emitted = yield from self._read(capture, 0)
         finally:
             capture.release()
-        if not selection.done(emitted) and self._looks_truncated(index):
+        self._check_complete(index, emitted)
+
+    def _read(self, capture: cv2.VideoCapture, index: int,
+              after: Callable[[Frame], None] | None = None,
+              ) -> Generator[Frame, None, tuple[int, int]]:
+        """The frames the selection wants, reading on from frame `index` (where `capture`
+        stands); `after` sees each frame once the consumer is done with it, the capture still
+        just past it. Returns (the index after the last frame read, the frames given)."""
+        selection = self.selection
+        emitted = 0
+        while not selection.done(emitted):
+            if not selection.wants(index):
+                if not capture.grab():
+                    break
+                index += 1
+                continue
+            ok, image = capture.read()
+            if not ok:
+                break
+            seconds = capture.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
+            frame = Frame(source=self.name, index=index, t=seconds, image=image)
+            yield frame
+            emitted += 1
+            index += 1
+            if after is not None:
+                after(frame)
+        return index, emitted
+
+    def _check_complete(self, index: int, emitted: int) -> None:
+        """A read that stopped short of the selection well before the container's frame
+        count is a truncated or corrupt file: one line, after the frames before it."""
+        if not self.selection.done(emitted) and self._looks_truncated(index):
             raise InputError(
                 f"{self.name}: the video ended after {index} of its {self.frame_count} frames "
                 "(truncated or corrupt)",
