@@ -57,6 +57,7 @@ def render_clip(frames: int) -> Path:
 
 
 def decode_only(path: Path) -> int:
+    """Frames decoded to BGR by OpenCV with FFmpeg's default threads, nothing else."""
     capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
     count = 0
     while capture.read()[0]:

@@ -26,7 +26,6 @@ b to d) can import `item_a`, `item_e` and `peak_memory` from here.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import statistics
 import subprocess
@@ -52,36 +51,13 @@ from aerovis.sources.prefetch import Prefetcher
 from aerovis.sources.video import VideoSource
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from detect_throughput import _PEAK_WRAPPER, decode_only, render_clip
 from thread_cpu import ThreadCpu, available
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "benchmarks" / "out"
 GOAL_A = 0.8
 GOAL_E = 1.1
-
-
-def render_clip(frames: int) -> Path:
-    """The sample renderer's 1280x720 clip of `frames` frames, cached under benchmarks/out."""
-    path = OUT / f"red-obstacle-{frames}.mp4"
-    if path.exists():
-        return path
-    spec = importlib.util.spec_from_file_location("render", REPO / "samples" / "render.py")
-    assert spec and spec.loader
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["render"] = module  # dataclasses look their module up while it loads
-    spec.loader.exec_module(module)
-    OUT.mkdir(parents=True, exist_ok=True)
-    module.render_clip(path, frames=frames)
-    return path
-
-
-def decode_only(path: Path) -> int:
-    """Frames decoded to BGR by OpenCV with FFmpeg's default threads, nothing else."""
-    capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
-    count = 0
-    while capture.read()[0]:
-        count += 1
-    return count
 
 
 def seed001_loop(path: Path) -> int:
@@ -241,19 +217,6 @@ def item_e(path: Path, rounds: int, threads: bool = False) -> float:
     if threads:
         report_threads(path, runs)
     return ratio
-
-
-# Runs the CLI and reports the process's own peak resident memory (VmHWM belongs to the new
-# process image; ru_maxrss would also count the benchmark's memory inherited through fork).
-_PEAK_WRAPPER = """
-import atexit, sys
-def report():
-    with open("/proc/self/status") as status:
-        sys.stderr.write(next(line for line in status if line.startswith("VmHWM:")))
-atexit.register(report)
-from aerovis.cli.app import main
-main(sys.argv[1:])
-"""
 
 
 def command_peak(path: Path, pipeline: str, repeat: int) -> tuple[int, float]:
