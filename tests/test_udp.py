@@ -21,6 +21,7 @@ import pytest
 from aerovis.schemas import load_schema
 
 from conftest import CLIP, frame_lines, load_sample_script
+from live_tools import Aerovis
 from udp_tools import Receiver, Relay, free_udp_port
 
 SENDER = load_sample_script("udp_send")
@@ -35,38 +36,6 @@ def _start_aerovis(*args: str) -> subprocess.Popen[str]:
     )
 
 
-class _Listener:
-    """`aerovis detect udp://...` in a process, with stderr read as it comes, so that a test
-    can send once aerovis says it is waiting (Python's start-up takes a while on a busy
-    machine, and datagrams sent before it listens are gone)."""
-
-    def __init__(self, *args: str) -> None:
-        self.process = _start_aerovis(*args)
-        self.stderr_lines: list[str] = []
-        self._waiting = threading.Event()
-        self._drain = threading.Thread(target=self._read_stderr, daemon=True)
-        self._drain.start()
-
-    def _read_stderr(self) -> None:
-        assert self.process.stderr is not None
-        for line in self.process.stderr:
-            self.stderr_lines.append(line)
-            if "waiting for udp://" in line:
-                self._waiting.set()
-        self._waiting.set()  # ended without waiting: let the test see why
-
-    def wait_until_listening(self) -> None:
-        assert self._waiting.wait(timeout=60)
-        time.sleep(0.2)  # the status line comes just before FFmpeg binds the port
-
-    def finish(self) -> tuple[int, list[dict], str]:
-        assert self.process.stdout is not None
-        stdout = self.process.stdout.read()
-        self.process.wait(timeout=90)
-        self._drain.join(timeout=10)
-        return (self.process.returncode, frame_lines(stdout), "".join(self.stderr_lines))
-
-
 def _send_later(url: str, delay: float = 0.7, **kwargs) -> threading.Thread:
     def run() -> None:
         time.sleep(delay)
@@ -78,7 +47,7 @@ def _send_later(url: str, delay: float = 0.7, **kwargs) -> threading.Thread:
 
 
 def _run_stream(port: int, *args: str, send_port: int | None = None, **send_kwargs):
-    listener = _Listener(f"udp://127.0.0.1:{port}", "--timeout", "2", *args)
+    listener = Aerovis(f"udp://127.0.0.1:{port}", "--timeout", "2", *args)
     listener.wait_until_listening()
     sender = _send_later(f"udp://127.0.0.1:{send_port or port}", delay=0.0, **send_kwargs)
     result = listener.finish()
@@ -277,7 +246,7 @@ def test_a_line_too_long_for_a_datagram_is_reported(tmp_path: Path) -> None:
 
 def test_reconnect_brings_a_stream_back_after_a_pause() -> None:
     port = free_udp_port()
-    listener = _Listener(f"udp://127.0.0.1:{port}", "--timeout", "1.5", "--reconnect", "3",
+    listener = Aerovis(f"udp://127.0.0.1:{port}", "--timeout", "1.5", "--reconnect", "3",
                          "--live", "every", "--format", "mpegts")
     listener.wait_until_listening()
     first = _send_later(f"udp://127.0.0.1:{port}", delay=0.0, stream_format="mpegts", count=60)
@@ -324,7 +293,7 @@ def test_a_stream_lost_before_max_frames_exits_4_after_its_summary() -> None:
 
 def test_sigterm_while_receiving_stops_after_the_frame_in_hand() -> None:
     port = free_udp_port()
-    listener = _Listener(f"udp://127.0.0.1:{port}", "--timeout", "5", "--live", "every")
+    listener = Aerovis(f"udp://127.0.0.1:{port}", "--timeout", "5", "--live", "every")
     listener.wait_until_listening()
     sender = _send_later(f"udp://127.0.0.1:{port}", delay=0.0, stream_format="mpegts",
                          count=150)
