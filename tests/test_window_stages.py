@@ -274,3 +274,43 @@ def test_a_side_shaded_to_the_walls_colour_takes_the_width_the_others_show() -> 
     assert np.allclose(region.bbox, (200, 90, 240, 300), atol=1), region.bbox
     without = _frames(_glass_regions(image), min_contrast_levels=50).contours[0]
     assert without.bbox[1] > 100  # with no side found, nothing is guessed
+
+
+def test_the_middle_pane_of_a_hazy_window_stands_out_from_its_bars() -> None:
+    """Three hazy panes a thin bar apart: the ring around the middle one is mostly the panes
+    beside it, as dark as itself; measured against its bars and frame alone, it stands out
+    like the others, so all three are found (not two panes a window apart)."""
+    image = _wall(np.random.default_rng(14))
+    _window(image, (200, 100, 178, 260), 12, (226, 229, 231), "none")
+    image[112:348, 212:366] += 45  # the glass reflects some sky
+    for bar in (262, 314):  # two mullions, 3 px wide: three panes of 50 px
+        image[112:348, bar:bar + 3] = (226, 229, 231)
+    mask = _dark_mask(_haze(image), local=True)
+    for left in (212, 265, 317):
+        pane = mask[112:348, left:left + 49] > 0
+        assert pane.mean() > 0.95, left
+    assert not mask[:90].any() and not mask[370:].any()
+
+
+def test_four_panes_on_a_turned_wall_merge_into_one_window() -> None:
+    """On a turned wall the panes are trapezoids of different heights: once three have
+    merged, the box of the three overlaps the fourth pane's, which reaches above it, so the
+    boxes neither line up nor hold one another; the fourth pane still lines up with its
+    neighbour across a bar, and joins."""
+    image = _wall(np.random.default_rng(15))
+    frame = (90, 110, 140)
+    outer = np.array([[200, 100], [420, 112], [420, 388], [200, 400]], np.int32)
+    cv2.fillPoly(image, [outer], frame)
+    panes = [  # top left reaches 4 px above the top right, as the wall recedes to the right
+        [[216, 116], [302, 120], [302, 210], [216, 210]],
+        [[314, 122], [404, 126], [404, 210], [314, 210]],
+        [[216, 222], [302, 222], [302, 382], [216, 384]],
+        [[314, 222], [404, 222], [404, 374], [314, 376]],
+    ]
+    for pane in panes:
+        cv2.fillPoly(image, [np.array(pane, np.int32)], GLASS)
+    ctx = _glass_regions(image)
+    assert len(ctx.contours) == 4
+    (window,) = _merge(ctx).contours
+    x, y, w, h = window.bbox
+    assert x <= 217 and y <= 117 and x + w >= 404 and y + h >= 383

@@ -109,7 +109,9 @@ def stand_out(gray: np.ndarray, weak: np.ndarray, seeded: np.ndarray,
     """The regions of `weak` without a pixel of `seeded` that are much darker than a ring of
     wall around them, relative to how much that wall varies: a window whose glass haze lifted
     above every global threshold still stands out from smooth plaster, and a dark brick does
-    not stand out from the bricks and joints around it."""
+    not stand out from the bricks and joints around it. The ring leaves out the other weak
+    regions, so the middle pane of a window is measured against its bars and frame, not
+    against the panes beside it."""
     count, labels, stats, _ = cv2.connectedComponentsWithStats(weak, connectivity=8)
     taken = np.zeros(count, bool)
     taken[np.unique(labels[seeded > 0])] = True
@@ -123,7 +125,10 @@ def stand_out(gray: np.ndarray, weak: np.ndarray, seeded: np.ndarray,
         x0, y0 = max(0, x - p.ring_px), max(0, y - p.ring_px)
         x1, y1 = min(width, x + w + p.ring_px), min(height, y + h + p.ring_px)
         region = (labels[y0:y1, x0:x1] == index).astype(np.uint8)
-        ring = cv2.dilate(region, kernel) & ~region & 1
+        # The wall is what is around the region but no other candidate: the neighbouring
+        # panes of a window lie a bar away and are as dark as this one.
+        others = (weak[y0:y1, x0:x1] > 0).astype(np.uint8)
+        ring = cv2.dilate(region, kernel) & ~region & ~others & 1
         values = gray[y0:y1, x0:x1]
         wall = values[ring > 0].astype(np.float32)
         if wall.size < p.ring_px:

@@ -166,6 +166,21 @@ class MergePanes(Stage):
         contrast = np.linalg.norm(gap_colour(image, gap) - wall_colour(image, union))
         return float(contrast) >= p.min_bar_contrast_levels
 
+    def _groups_joinable(self, image: np.ndarray, first: list[Blob],
+                         second: list[Blob]) -> bool:
+        """Whether two groups of panes are one window: their boxes line up across a bar (the
+        upper pane above two lower ones already merged), or one pane of each does (on a
+        turned wall the box of three merged panes overlaps the fourth pane's, which lies
+        beside and above them, without holding it)."""
+        a = cv2.boundingRect(np.concatenate([b.points for b in first]))
+        b = cv2.boundingRect(np.concatenate([b.points for b in second]))
+        if self._joinable(image, a, b):
+            return True
+        if len(first) == 1 and len(second) == 1:
+            return False  # the boxes were the panes'
+        return any(self._joinable(image, pane_a.bbox, pane_b.bbox)
+                   for pane_a in first for pane_b in second)
+
     def process(self, ctx: FrameContext) -> None:
         p: MergePanesParams = self.params
         panes = [b for b in ctx.contours if rectangularity(b) >= p.min_rectangularity]
@@ -176,9 +191,7 @@ class MergePanes(Stage):
             changed = False
             for i in range(len(groups)):
                 for j in range(i + 1, len(groups)):
-                    a = cv2.boundingRect(np.concatenate([b.points for b in groups[i]]))
-                    b = cv2.boundingRect(np.concatenate([b.points for b in groups[j]]))
-                    if self._joinable(ctx.image, a, b):
+                    if self._groups_joinable(ctx.image, groups[i], groups[j]):
                         groups[i] += groups.pop(j)
                         changed = True
                         break
