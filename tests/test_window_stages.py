@@ -314,3 +314,35 @@ def test_four_panes_on_a_turned_wall_merge_into_one_window() -> None:
     (window,) = _merge(ctx).contours
     x, y, w, h = window.bbox
     assert x <= 217 and y <= 117 and x + w >= 404 and y + h >= 383
+
+
+def test_a_pane_a_dark_brick_touched_still_joins_its_window() -> None:
+    """A dark brick lying across the frame and touching a small pane makes the pane's
+    region far from rectangular; opened away (`trim_fraction`), the pane joins the others
+    and the brick is gone."""
+    image = _wall(np.random.default_rng(16))
+    _window(image, (200, 100, 120, 100), 10, (226, 229, 231), "cross", bar_px=6)
+    image[103:111, 190:217] = GLASS  # across the top left corner, into the pane's top
+    plain = MergePanes(MergePanesParams(), SETUP)
+    ctx = _glass_regions(image)
+    plain.process(ctx)
+    assert len(ctx.contours) > 1
+    ctx = _glass_regions(image)
+    MergePanes(MergePanesParams(trim_fraction=0.25), SETUP).process(ctx)
+    (window,) = ctx.contours
+    assert np.allclose(window.bbox, (210, 110, 100, 80), atol=2), window.bbox
+
+
+def test_a_ragged_pane_inside_a_merged_window_joins_it() -> None:
+    """A pane that reflects the sky over most of it leaves a ragged dark part in the mask;
+    inside the box of the window's other panes, it is glass of that window: one rectangle."""
+    image = _wall(np.random.default_rng(17))
+    _window(image, (200, 100, 240, 300), 16, (226, 229, 231), "cross", bar_px=10)
+    # The top left pane (216..315 x 116..218) is bright but for a ragged dark triangle.
+    image[116:218, 216:315] = (170, 170, 170)
+    cv2.fillPoly(image, [np.array([[240, 116], [315, 116], [315, 218], [290, 218]])], GLASS)
+    ctx = _glass_regions(image)
+    assert len(ctx.contours) == 4
+    (window,) = _merge(ctx).contours
+    x, y, w, h = window.bbox
+    assert x <= 217 and y <= 117 and x + w >= 423 and y + h >= 383, window.bbox

@@ -86,8 +86,16 @@ class FrameEdgesParams(Params):
 def trimmed(blob: Blob, p: FrameEdgesParams) -> Blob | None:
     """The rectangle inside a region with appendages, or None when opening does not leave a
     rectangular region of most of its area (a jagged hole stays as it is)."""
+    return opened_rectangle(blob, p.trim_fraction, p.min_kept_area, p.min_rectangularity)
+
+
+def opened_rectangle(blob: Blob, trim_fraction: float, min_kept_area: float,
+                     min_rectangularity: float) -> Blob | None:
+    """The region opened with a square `trim_fraction` of its shorter side, when that leaves
+    a region of at least `min_rectangularity` and `min_kept_area` of the area (the glass
+    without a dark brick or joint that touched it); None otherwise."""
     x, y, w, h = blob.bbox
-    size = int(p.trim_fraction * min(w, h)) | 1
+    size = int(trim_fraction * min(w, h)) | 1
     if size < 3:
         return None
     mask = np.zeros((h + 2, w + 2), np.uint8)
@@ -100,9 +108,9 @@ def trimmed(blob: Blob, p: FrameEdgesParams) -> Blob | None:
         return None
     largest = max(found, key=cv2.contourArea) + np.array([x - 1, y - 1], np.int32)
     candidate = blob_from_contour(largest)
-    if candidate.area_px < p.min_kept_area * blob.area_px:
+    if candidate.area_px < min_kept_area * blob.area_px:
         return None
-    if rectangularity(candidate) < p.min_rectangularity:
+    if rectangularity(candidate) < min_rectangularity:
         return None
     candidate.label, candidate.extra = blob.label, blob.extra
     return candidate

@@ -21,6 +21,7 @@ from aerovis.frame import Blob
 from aerovis.stages.base import FrameContext, Params, Stage, register
 from aerovis.stages.classify import rectangularity
 from aerovis.stages.contours import blob_from_contour
+from aerovis.stages.frames import opened_rectangle
 
 Box = tuple[int, int, int, int]
 
@@ -45,6 +46,12 @@ class MergePanesParams(Params):
         6, ge=0, le=442,
         description="a bar differs from the wall around the pair by at least this (BGR "
         "distance); a strip of that wall between two windows does not",
+    )
+    trim_fraction: float | None = Field(
+        None, gt=0, le=0.5,
+        description="a region short of rectangular is opened with a square this fraction of "
+        "its shorter side first; if that leaves a rectangle of most of its area (a pane a "
+        "dark brick or joint touched), the rectangle is the pane (null: never)",
     )
     min_area_px: float | None = Field(
         None, ge=0,
@@ -137,6 +144,16 @@ def merged(blobs: list[Blob]) -> Blob:
     return blob_from_contour(hull)
 
 
+def rectangle_of(blobs: list[Blob], like: Blob) -> Blob:
+    """The minimum-area rectangle of several regions, labelled as `like`: where a ragged
+    region (a pane whose sky reflection the mask missed) joins a window, the hull would cut
+    a corner off the glass, and the window's own panes and bars make it a rectangle."""
+    box = cv2.boxPoints(cv2.minAreaRect(np.concatenate([b.points for b in blobs])))
+    rectangle = blob_from_contour(box.astype(np.float32).reshape(-1, 1, 2))
+    rectangle.label, rectangle.extra = like.label, like.extra
+    return rectangle
+
+
 @register
 class MergePanes(Stage):
     name = "merge_panes"
@@ -166,6 +183,14 @@ class MergePanes(Stage):
         contrast = np.linalg.norm(gap_colour(image, gap) - wall_colour(image, union))
         return float(contrast) >= p.min_bar_contrast_levels
 
+    def _pane_of(self, blob: Blob) -> Blob:
+        """The region, or the rectangle left when a dark brick or joint that touched it is
+        opened away (`trim_fraction`)."""
+        p: MergePanesParams = self.params
+        if p.trim_fraction is None or rectangularity(blob) >= p.min_rectangularity:
+            return blob
+        return opened_rectangle(blob, p.trim_fraction, 0.8, 0.95) or blob
+
     def _groups_joinable(self, image: np.ndarray, first: list[Blob],
                          second: list[Blob]) -> bool:
         """Whether two groups of panes are one window: their boxes line up across a bar (the
@@ -183,8 +208,9 @@ class MergePanes(Stage):
 
     def process(self, ctx: FrameContext) -> None:
         p: MergePanesParams = self.params
-        panes = [b for b in ctx.contours if rectangularity(b) >= p.min_rectangularity]
-        others = [b for b in ctx.contours if rectangularity(b) < p.min_rectangularity]
+        contours = [self._pane_of(b) for b in ctx.contours]
+        panes = [b for b in contours if rectangularity(b) >= p.min_rectangularity]
+        others = [b for b in contours if rectangularity(b) < p.min_rectangularity]
         groups = [[b] for b in panes]
         changed = True
         while changed:  # merge until stable: two lower panes first, then the one above them
@@ -198,12 +224,18 @@ class MergePanes(Stage):
                 if changed:
                     break
         # Each group takes the place of its first pane; the other panes leave the list.
-        first = {id(g[0]): g for g in groups}
-        kept = {id(b) for b in others} | set(first)
-        regions = [
-            b if id(b) not in first or len(first[id(b)]) == 1 else merged(first[id(b)])
-            for b in ctx.contours if id(b) in kept
-        ]
+        result = {id(g[0]): g[0] if len(g) == 1 else merged(g) for g in groups}
+        # What else lies inside the box of merged panes is glass too: a pane whose reflection
+        # of the sky left only a ragged part of it in the mask.
+        for group in (g for g in groups if len(g) > 1):
+            box = cv2.boundingRect(np.concatenate([b.points for b in group]))
+            slack = (box[0] - 2, box[1] - 2, box[2] + 4, box[3] + 4)
+            inside = [b for b in others if within(b.bbox, slack)]
+            if inside:
+                result[id(group[0])] = rectangle_of(group + inside, group[0])
+                others = [b for b in others if all(b is not taken for taken in inside)]
+        kept = {id(b) for b in others}
+        regions = [result.get(id(b), b) for b in contours if id(b) in kept or id(b) in result]
         if p.min_area_px is not None:
             regions = [b for b in regions if b.area_px > p.min_area_px]
         ctx.contours = regions
