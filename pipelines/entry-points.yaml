@@ -29,7 +29,7 @@ stages:
   # half) is filled to its hull; one that holds its frame is not grown beyond it, and a
   # course of bricks rougher than the wall beyond is no frame.
   - merge_panes: {min_area_px: 1500, trim_fraction: 0.25}
-  - frame_edges: {max_texture_ratio: 1.0, min_hull_fill: 0.85}
+  - frame_edges: {max_texture_ratio: 1.0, min_hull_fill: 0.85, max_leak_fraction: 0.15}
   - polygon: {epsilon_fraction: 0.02, hull: false}
   - classify:
       rules:

@@ -346,3 +346,48 @@ def test_a_ragged_pane_inside_a_merged_window_joins_it() -> None:
     (window,) = _merge(ctx).contours
     x, y, w, h = window.bbox
     assert x <= 217 and y <= 117 and x + w >= 423 and y + h >= 383, window.bbox
+
+
+def _region(mask: np.ndarray, picture: np.ndarray) -> FrameContext:
+    ctx = FrameContext(frame=Frame("test", 0, None, picture), image=picture)
+    ctx.mask = mask
+    Contours(ContoursParams(min_area_px=200), SETUP).process(ctx)
+    return ctx
+
+
+@pytest.mark.parametrize("leak_fraction", [None, 0.15])
+def test_a_region_that_leaked_onto_bricks_ends_at_its_frame(
+        leak_fraction: float | None) -> None:
+    """A colour mask took a pale frame with some bricks and joints along it: the region's
+    ragged outline reaches 4 to 14 px onto the wall. Read from the wall inward, the frame is
+    the first smooth run of another colour; the sides move in to it (`max_leak_fraction`),
+    and stay out without it."""
+    rng = np.random.default_rng(18)
+    image = np.empty((480, 640, 3), np.float32)
+    image[:] = (158, 166, 172)  # mortar
+    for row in range(0, 480, 24):  # courses of shaded bricks, head joints anywhere
+        for col in range(-int(rng.integers(0, 80)), 640, 80):
+            image[row:row + 20, max(col, 0):max(col + 76, 0)] = \
+                np.float32((62, 80, 152)) * rng.uniform(0.8, 1.2)
+    image *= rng.normal(1.0, 0.08, image.shape[:2])[..., None]  # the bricks' rough surface
+    image += rng.normal(0, 1.5, image.shape).astype(np.float32)
+    _window(image, (200, 104, 160, 220), 14, (200, 186, 150), "mullion", 8)
+    picture = np.clip(image + 0.5, 0, 255).astype(np.uint8)
+    mask = np.zeros(picture.shape[:2], np.uint8)
+    mask[98:331, 193:367] = 255  # the frame and 6 or 7 px of wall around it
+    for x0 in range(193, 367, 30):  # ragged: bites and bumps along the top and bottom
+        mask[90:98, x0:x0 + 12] = 255
+        mask[98:101, x0 + 15:x0 + 24] = 0
+        mask[328:331, x0:x0 + 10] = 0
+    for y0 in range(98, 331, 40):  # and along the sides
+        mask[y0:y0 + 14, 185:193] = 255
+        mask[y0 + 20:y0 + 30, 364:367] = 0
+    ctx = _region(mask, picture)
+    (region,) = _frames(ctx, max_texture_ratio=1.0, min_hull_fill=0.85,
+                        max_leak_fraction=leak_fraction).contours
+    _, _, w, h = region.bbox
+    if leak_fraction is None:
+        assert w * h > 1.1 * 160 * 220, region.bbox
+    else:
+        assert np.allclose(region.bbox, (200, 104, 160, 220), atol=2), region.bbox
+        assert region.area_px == pytest.approx(160 * 220, rel=0.03)

@@ -75,6 +75,17 @@ class FrameEdgesParams(Params):
         "rectangular convex hull (glass with part of its frame) is taken as that hull's "
         "minimum-area rectangle (null: never)",
     )
+    max_leak_fraction: float | None = Field(
+        None, gt=0, le=0.5,
+        description="a side with no frame beyond it may move inward this far, as a fraction "
+        "of the region's shorter side, to the frame's edge when the mask took wall along "
+        "the frame (null: never)",
+    )
+    max_leak_texture_ratio: float = Field(
+        0.5, gt=0, le=1,
+        description="a frame a side moves inward to varies along it at most this x as much "
+        "as the wall beyond: a smooth frame in a rough (brick) wall, where masks leak",
+    )
     min_inner_frame_sides: int | None = Field(
         3, ge=2, le=4,
         description="a region that shows a frame just inside this many of its sides already "
@@ -324,6 +335,55 @@ def edge_line(image: np.ndarray, start: np.ndarray, end: np.ndarray, outward: np
     return float(level), float(level + slope)
 
 
+def inner_edge(image: np.ndarray, start: np.ndarray, end: np.ndarray, outward: np.ndarray,
+               reach: int, p: FrameEdgesParams) -> float | None:
+    """Where a region that leaked past its window onto the wall really ends, as an inward
+    (negative) offset from its side; None when the side is at the picture's edge already.
+
+    A colour mask can take bricks or joints along a frame with the frame, so the region's
+    side lies a few pixels out on the wall. Read inward from the wall beyond the side, the
+    colour along the side stays the wall's (the median along the side is brick, whatever
+    the mask took; a joint across it is passed) until it steps onto the frame: a flat run
+    of another colour, at least `min_frame_px` wide and much smoother along the side than
+    the wall (`max_leak_texture_ratio`; on a smooth wall a mask does not leak, and a frame
+    of nearly the wall's colour must not pass for wall). The side's edge is halfway across
+    that step."""
+    # The wall is read over two courses' height beyond the side, so a bed joint just
+    # outside does not pass for the wall's colour.
+    offsets = np.arange(-reach, 2 * _WALL_PX, dtype=np.float32)
+    profile, texture = side_profile(image, start, end, outward, offsets)
+    outside = offsets >= 3
+    wall = np.median(profile[outside], axis=0)
+    wall_texture = float(np.median(texture[outside]))
+    distance = np.linalg.norm(profile - wall, axis=1)
+    band = distance[offsets <= 0]
+    if band.size == 0:
+        return None
+    tolerance = max(3 * p.min_contrast_levels, 0.35 * float(band.max()))
+    run = max(2, int(np.ceil(p.min_frame_px)))
+    last = int(np.flatnonzero(offsets <= 2)[-1])
+    for j in range(last, run - 1, -1):
+        inner = slice(j - run, j)  # the run just inside position j
+        if distance[j] <= tolerance or not (distance[inner] > tolerance).all():
+            continue  # the wall's colour, or a joint across it: walk on inward
+        stretch = profile[inner]
+        level = float(np.median(distance[inner]))
+        if float(np.median(texture[inner])) > p.max_leak_texture_ratio * wall_texture:
+            return None  # as rough as the wall: not a frame, or a smooth wall, not brick
+        if float(np.linalg.norm(stretch - np.median(stretch, axis=0), axis=1).max()) > \
+                p.max_spread * level:
+            return None  # not one flat colour: no frame here to end at
+        # Halfway from the wall's colour to the frame's, to a fraction of a pixel.
+        k = j
+        while k > j - run and distance[k] < level / 2:
+            k -= 1
+        low, high = distance[k + 1], distance[k]
+        fraction = (level / 2 - low) / max(high - low, 1e-6)
+        edge = float(offsets[k + 1] - np.clip(fraction, 0.0, 1.0))
+        return edge if edge < -2 else None
+    return None
+
+
 def grown_quad(quad: np.ndarray, shifts: list[float | tuple[float, float]]) -> np.ndarray:
     """The quad with each side i (corner i to i+1) moved outward by shifts[i] pixels, or by
     shifts[i][0] at its start and shifts[i][1] at its end."""
@@ -361,7 +421,9 @@ class FrameEdges(Stage):
                  for start, end, outward in sides]
         return sum(step is not None for step in consistent(inner)) >= p.min_inner_frame_sides
 
-    def _outer(self, image: np.ndarray, blob: Blob) -> Blob:
+    def _outer(self, image: np.ndarray, blob: Blob, ragged: bool = False) -> Blob:
+        """The region grown to its frame's outer edge; `ragged`: its outline was not
+        rectangular before it was trimmed or filled (a mask that leaked onto the wall)."""
         p: FrameEdgesParams = self.params
         quad = quad_of(blob)
         centre = quad.mean(axis=0)
@@ -378,6 +440,7 @@ class FrameEdges(Stage):
                 outward = -outward
             directions.append((start, end, outward))
         holds = self._holds_frame(image, directions, offsets)
+        inner_reach = int(np.ceil((p.max_leak_fraction or 0.0) * shorter))
         sides, steps = [], []
         for start, end, outward in directions:
             profile, texture = side_profile(image, start, end, outward, offsets)
@@ -396,8 +459,17 @@ class FrameEdges(Stage):
                 step = None if guided is None else float(offsets[0]) + guided
             if step is None:
                 # No frame beyond: the region's own edge, to a fraction of a pixel (a contour
-                # runs through the centres of its edge pixels, inside the edge).
-                shifts.append(edge_line(image, start, end, outward, p.min_contrast_levels))
+                # runs through the centres of its edge pixels, inside the edge), or the
+                # frame's edge inside it where the mask took some wall along the frame.
+                inside = (inner_edge(image, start, end, outward, inner_reach, p)
+                          if ragged and p.max_leak_fraction is not None else None)
+                if inside is None:
+                    shifts.append(edge_line(image, start, end, outward,
+                                            p.min_contrast_levels))
+                    continue
+                moved_start, moved_end = start + inside * outward, end + inside * outward
+                near = edge_line(image, moved_start, moved_end, outward, p.min_contrast_levels)
+                shifts.append((inside + near[0], inside + near[1]))
                 continue
             shifts.append(step)
         if not any(s != 0 and s != (0.0, 0.0) for s in shifts):
@@ -411,11 +483,12 @@ class FrameEdges(Stage):
         image = ctx.image.astype(np.float32)
         regions = []
         for blob in ctx.contours:
-            if rectangularity(blob) < p.min_rectangularity:
+            ragged = rectangularity(blob) < p.min_rectangularity
+            if ragged:
                 blob = trimmed(blob, p) or blob
             if rectangularity(blob) < p.min_rectangularity and p.min_hull_fill is not None:
                 blob = filled(blob, p) or blob
             if rectangularity(blob) >= p.min_rectangularity:
-                blob = self._outer(image, blob)
+                blob = self._outer(image, blob, ragged)
             regions.append(blob)
         ctx.contours = regions
