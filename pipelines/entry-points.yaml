@@ -23,11 +23,13 @@ stages:
   - morphology: {op: close, kernel_px: 7, shape: rect, iterations: 1}
   - morphology: {op: open, kernel_px: 5, shape: rect, iterations: 1}
   - contours: {retrieval: external, min_area_px: 800}
-  # Panes split by bars the mask missed become one window (small panes are kept until then);
-  # its outline then grows from the glass to the outer edge of its frame where the frame is
-  # not already in the mask. A region that took only part of its frame (the darker lower
-  # half) is filled to its hull; one that holds its frame is not grown beyond it, and a
-  # course of bricks rougher than the wall beyond is no frame.
+  # Panes split by bars the mask missed become one window (small panes are kept until then;
+  # a pane a dark brick touched is opened back to its rectangle first, and a ragged pane
+  # inside the box of the others joins them); its outline then grows from the glass to the
+  # outer edge of its frame where the frame is not already in the mask. A region that took
+  # only part of its frame (the darker lower half) is filled to its hull; one that holds its
+  # frame is not grown beyond it, and a course of bricks rougher than the wall beyond is no
+  # frame. A ragged region that took bricks along its frame moves in to the frame's edge.
   - merge_panes: {min_area_px: 1500, trim_fraction: 0.25}
   - frame_edges: {max_texture_ratio: 1.0, min_hull_fill: 0.85, max_leak_fraction: 0.15}
   - polygon: {epsilon_fraction: 0.02, hull: false}

@@ -15,7 +15,10 @@ slope. Regions a little short of rectangular are first opened to cut off what le
 them, a dark brick touching a dark frame; with `min_hull_fill`, glass that took only part of
 its frame is filled to its hull's rectangle. A region that shows a frame just inside three
 of its sides already holds its frame (a colour mask took frame and glass together) and is
-not grown: beyond it is wall, whose courses of bricks would pass for a frame.
+not grown: beyond it is wall, whose courses of bricks would pass for a frame. With
+`max_leak_fraction`, a ragged region whose mask took bricks or joints along a smooth frame
+(a colour cast makes joints and some bricks off the wall's colour) has its sides moved in to
+the frame's edge, read from the wall inward.
 """
 
 from __future__ import annotations

@@ -9,6 +9,11 @@ same window when they line up along a shared side (their extents across the gap 
 size), and the gap is one flat colour along its length, as a bar is and a strip of brick wall
 between two windows is not. Merged panes are replaced by the convex hull of their outlines,
 which is the glass area with the bars; `frame_edges` then finds the frame around it.
+Groups join when their boxes line up or when one pane of each does (on a turned wall three
+merged panes' box overlaps the fourth pane without holding it). With `trim_fraction`, a
+region made far from rectangular by a dark brick touching it is opened back to its pane
+first; a ragged region inside the box of merged panes (a pane whose sky reflection the mask
+missed) joins them, and the window is then their minimum-area rectangle.
 """
 
 from __future__ import annotations
