@@ -19,6 +19,7 @@ stages:
   - morphology: {op: open, kernel_px: 3, iterations: 1}
   - contours: {retrieval: external, keep: all}
   - enclosing_circle: {min_radius_of_width: 0.0025, center: centroid}
+  - uniform_regions: {max_detail: 0.12, when: haze}
   - solid_regions: {min_circle_fill: 0.35, haze_area_px: 40, keep: all}
   - emit: {label: obstacle}
   - track: {min_hits: 3, max_age_frames: 15}

@@ -14,6 +14,9 @@
 #   contours          every region, so a fragment cannot push the obstacle out;
 #   enclosing_circle  the size rule follows the frame: radius above 0.25 % of the width
 #                     (3.2 px at 1280x720) instead of the seed's fixed 10 px;
+#   uniform_regions   under haze, drops regions whose surface is textured (mortar joints, wood
+#                     grain: fine detail above 12 % of their brightness) where paint is
+#                     uniform: dehazing turns a deep red brick patch as red as the paint;
 #   solid_regions     drops regions filling less than 35 % of their enclosing circle (seams,
 #                     slivers of salmon or pink patches, bricks lit up by dehazing) and, under
 #                     haze, regions under 40 x (1/t^2 - 1) px (a single brick: 160 px at
@@ -34,6 +37,7 @@ stages:
   - morphology: {op: open, kernel_px: 3, iterations: 1}
   - contours: {retrieval: external, keep: all}
   - enclosing_circle: {min_radius_of_width: 0.0025, center: centroid}
+  - uniform_regions: {max_detail: 0.12, when: haze}
   - solid_regions: {min_circle_fill: 0.35, haze_area_px: 40, keep: largest}
   - emit: {label: obstacle}
   # What the obstacle does, after the detection stages above (which this part leaves as it

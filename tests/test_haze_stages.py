@@ -15,6 +15,7 @@ import pytest
 from pydantic import ValidationError
 from test_field_stages import SETUP, _blob_of, _ctx, _hue_sat, _scene
 
+from aerovis.frame import Blob
 from aerovis.stages.hysteresis import (
     HsvHysteresis,
     HsvHysteresisParams,
@@ -22,6 +23,7 @@ from aerovis.stages.hysteresis import (
 )
 from aerovis.stages.light import NormalizeLight, NormalizeLightParams, tile_bounds
 from aerovis.stages.shape import SolidRegions, SolidRegionsParams, min_area_under_haze
+from aerovis.stages.texture import UniformRegions, UniformRegionsParams, surface_detail
 
 from conftest import REPO, load_sample_script
 
@@ -118,6 +120,48 @@ def test_under_haze_a_region_must_be_mostly_strong() -> None:
         HsvHysteresisParams(strong=params.strong, weak=params.weak, haze_strong_share=1.5)
 
 
+def _brick_and_plate(rng: np.random.Generator) -> tuple[np.ndarray, Blob, Blob]:
+    """A picture of a red brick patch (pale mortar joints every 12 px) and a red plate, both
+    with sensor-like noise, and their outlines."""
+    img = np.full((120, 240, 3), 120, np.uint8)
+    img[20:100, 20:100] = (40, 40, 190)  # bricks ...
+    img[20:100:12, 20:100] = img[21:100:12, 20:100] = (150, 160, 230)  # ... mortar courses
+    for row, y in enumerate(range(20, 100, 12)):
+        for x in range(20 + 13 * (row % 2), 100, 26):
+            img[y:y + 12, x:x + 2] = (150, 160, 230)  # ... and joints, staggered
+    img[20:100, 140:220] = (40, 40, 190)  # the plate
+    noisy = img.astype(np.int16) + rng.integers(-6, 7, img.shape)
+    img = np.clip(noisy, 0, 255).astype(np.uint8)
+    brick = _blob_of(lambda m: cv2.rectangle(m, (20, 20), (99, 99), 255, -1), (120, 240))
+    plate = _blob_of(lambda m: cv2.rectangle(m, (140, 20), (219, 99), 255, -1), (120, 240))
+    return img, brick, plate
+
+
+def test_uniform_regions_drop_brick_courses_and_keep_paint() -> None:
+    img, brick, plate = _brick_and_plate(np.random.default_rng(5))
+    brick_detail = surface_detail(img, brick, 5, 2)
+    plate_detail = surface_detail(img, plate, 5, 2)
+    assert brick_detail is not None and plate_detail is not None
+    assert plate_detail < 0.05 < 0.12 < brick_detail
+    tiny = _blob_of(lambda m: cv2.rectangle(m, (140, 20), (143, 23), 255, -1), (120, 240))
+    assert surface_detail(img, tiny, 5, 2) is None  # a 4 x 4 core: too small to tell
+    hazy_only = UniformRegions(UniformRegionsParams(when="haze"), SETUP)
+    always = UniformRegions(UniformRegionsParams(), SETUP)
+    assert "transmission" in hazy_only.slots_read()
+    assert "transmission" not in always.slots_read()
+    for stage, transmission, kept in ((hazy_only, 0.45, [plate, tiny]),
+                                      (hazy_only, 1.0, [brick, plate, tiny]),
+                                      (hazy_only, None, [brick, plate, tiny]),
+                                      (always, 1.0, [plate, tiny])):
+        ctx = _ctx(img)
+        ctx.contours, ctx.transmission = [brick, plate, tiny], transmission
+        stage.process(ctx)
+        assert ctx.contours == kept, (stage.params.when, transmission)
+    for bad in ({"max_detail": 0.0}, {"box_px": 1}, {"core_px": -1}, {"when": "dusk"}):
+        with pytest.raises(ValidationError):
+            UniformRegionsParams(**bad)
+
+
 def test_a_haze_rule_without_normalize_light_is_one_line_and_exit_2(cli, tmp_path: Path) -> None:
     pipeline = tmp_path / "hazy.yaml"
     pipeline.write_text(
@@ -144,6 +188,30 @@ def _hits_and_false(cli, clip: Path, pipeline: Path | str,
     return hits / sum(r["present"] for r in truth), false
 
 
+#: The default's texture rule, as pipelines/red-obstacle.yaml writes it.
+UNIFORM_LINE = "  - uniform_regions: {max_detail: 0.12, when: haze}\n"
+
+
+def test_under_haze_brick_courses_lit_up_red_are_no_obstacle(cli, tmp_path: Path) -> None:
+    """Rendered haze, seed 510 (one of the seeds the rule was tuned on): dehazing turns a
+    patch of brick as red as the paint and larger than the obstacle. Without the texture
+    rule the brick is a false obstacle in most frames without one and hides the obstacle in
+    most with one; with it, neither."""
+    render_field = load_sample_script("render_field")
+    clip = tmp_path / "haze-510.mp4"
+    truth = render_field.render_condition(clip, render_field.CONDITION_BY_NAME["haze"], 510,
+                                          54, preset="veryfast")
+    default = REPO / "pipelines" / "red-obstacle.yaml"
+    without = tmp_path / "without.yaml"
+    assert UNIFORM_LINE in default.read_text()
+    without.write_text(default.read_text().replace(UNIFORM_LINE, ""))
+    recall, false = _hits_and_false(cli, clip, default, truth)
+    assert recall >= 0.95 and false == 0, (recall, false)
+    recall, false = _hits_and_false(cli, clip, without, truth)
+    absent = sum(not r["present"] for r in truth)
+    assert recall <= 0.5 and false >= absent / 2, (recall, false)
+
+
 def test_the_haze_rules_find_obstacles_one_gray_black_point_loses(cli, tmp_path: Path) -> None:
     """Rendered haze (54-frame clips of the benchmark's tuning seeds 13 and 17: a warm and a
     bluish airlight, haze thickening across the frame): the default finds every approach with
@@ -154,7 +222,8 @@ def test_the_haze_rules_find_obstacles_one_gray_black_point_loses(cli, tmp_path:
     default = REPO / "pipelines" / "red-obstacle.yaml"
     before = tmp_path / "before.yaml"
     text = default.read_text()
-    settings = ("{black_colour: darkest}", "haze_area_px: 40, ", "      haze_strong_share: 0.5\n")
+    settings = ("{black_colour: darkest}", "haze_area_px: 40, ", "      haze_strong_share: 0.5\n",
+                UNIFORM_LINE)
     for setting in settings:
         assert setting in text
         text = text.replace(setting, "{}" if setting.startswith("{") else "")

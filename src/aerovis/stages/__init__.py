@@ -21,6 +21,7 @@ from aerovis.stages import (
     polygon,
     shape,
     steering,
+    texture,
     track,
     ttc,
     undistort,
@@ -30,5 +31,6 @@ from aerovis.stages.base import REGISTRY, FrameContext, Stage
 __all__ = [
     "REGISTRY", "FrameContext", "Stage", "chroma", "circle", "classify", "color", "contours",
     "detect", "edges", "emit", "events", "filters", "frames", "hysteresis", "intensity", "light",
-    "metric", "morphology", "panes", "polygon", "shape", "steering", "track", "ttc", "undistort",
+    "metric", "morphology", "panes", "polygon", "shape", "steering", "texture", "track", "ttc",
+    "undistort",
 ]
