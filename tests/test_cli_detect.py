@@ -139,7 +139,7 @@ def test_profile_prints_each_stage_on_stderr(cli) -> None:
     assert result.code == 0
     assert len(result.records) == 5
     for label in ("0:normalize_light", "1:hsv_hysteresis", "2:morphology", "3:contours",
-                  "4:enclosing_circle", "5:solid_regions", "6:emit"):
+                  "4:enclosing_circle", "5:uniform_regions", "6:solid_regions", "7:emit"):
         assert label in result.stderr
     assert "frames/s" in result.stderr
 
