@@ -8,7 +8,7 @@ version: 1
 name: red-obstacle-track
 description: Every red obstacle (default detection, all regions) with track ids, ttc_s, offsets and events.
 stages:
-  - normalize_light: {black_colour: darkest, tiles: 4}
+  - normalize_light: {black_colour: darkest}
   - hsv_hysteresis:
       strong: [[[170, 160, 90], [3, 255, 255]]]
       weak: [[[165, 100, 40], [7, 255, 255]]]
@@ -16,8 +16,6 @@ stages:
       min_strong_share: 0.4
       haze_strong_share: 0.5
       max_grow_px: 4
-      haze_flat_strong: [[[168, 60, 0], [3, 255, 255]]]
-      haze_min_value: 120
   - morphology: {op: open, kernel_px: 3, iterations: 1}
   - contours: {retrieval: external, keep: all}
   - enclosing_circle: {min_radius_of_width: 0.0025, center: centroid}

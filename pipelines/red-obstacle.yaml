@@ -1,19 +1,14 @@
 # The default pipeline of `aerovis detect`: seed 000's red obstacle, made to hold in the field.
-#   normalize_light   undoes the frame's colour cast, haze and exposure (lookup tables);
+#   normalize_light   undoes the frame's colour cast, haze and exposure (one lookup table);
 #                     a wall blown out to white votes for neutral light, a black point that
 #                     is only a dark surface (under 8 % of the white) is not removed, and
 #                     haze is removed in the airlight's colour (that of the darkest pixels:
-#                     bluish or warm), with a black point per tile of a 4 x 4 grid (haze
-#                     thickens across the frame) and its transmission t passed on;
+#                     bluish or warm), with its transmission t passed on;
 #   hsv_hysteresis    starts regions at clearly red pixels (saturation 160 and up, value 90
 #                     and up, hue within -10..+3 of red) and grows them into reddish
 #                     neighbours (at most 4 px), so a shaded or blurred edge stays, and drops
 #                     regions less than 40 % clearly red (brick, wood, skin, pink), under
 #                     haze up to 50 % (at t 0.5 or less: dehazing stretched the noise);
-#                     under haze a clearly red pixel must also be red in the frame corrected
-#                     with one black point (a tile's may push orange or brown into red) and,
-#                     at t 0.5 or less, have a value of 120 (a dark brown deepened by
-#                     dehazing is not as bright as paint);
 #   morphology        a 3x3 opening removes one-pixel seams that compression leaves between
 #                     pink and gray;
 #   contours          every region, so a fragment cannot push the obstacle out;
@@ -31,7 +26,7 @@ version: 1
 name: red-obstacle
 description: Default red-obstacle detector, robust to colour casts, haze, exposure and distance.
 stages:
-  - normalize_light: {black_colour: darkest, tiles: 4}
+  - normalize_light: {black_colour: darkest}
   - hsv_hysteresis:
       strong: [[[170, 160, 90], [3, 255, 255]]]
       weak: [[[165, 100, 40], [7, 255, 255]]]
@@ -39,8 +34,6 @@ stages:
       min_strong_share: 0.4
       haze_strong_share: 0.5
       max_grow_px: 4
-      haze_flat_strong: [[[168, 60, 0], [3, 255, 255]]]
-      haze_min_value: 120
   - morphology: {op: open, kernel_px: 3, iterations: 1}
   - contours: {retrieval: external, keep: all}
   - enclosing_circle: {min_radius_of_width: 0.0025, center: centroid}

@@ -20,7 +20,6 @@ from aerovis.stages.hysteresis import (
     HsvHysteresis,
     HsvHysteresisParams,
     strong_share_needed,
-    value_floor,
 )
 from aerovis.stages.light import NormalizeLight, NormalizeLightParams, tile_bounds
 from aerovis.stages.shape import SolidRegions, SolidRegionsParams, min_area_under_haze
@@ -121,77 +120,6 @@ def test_under_haze_a_region_must_be_mostly_strong() -> None:
         HsvHysteresisParams(strong=params.strong, weak=params.weak, haze_strong_share=1.5)
 
 
-def test_tiles_pass_on_the_frame_corrected_with_one_black_point() -> None:
-    scene = np.concatenate([_scene(), _scene()], axis=1)
-    haze = np.repeat(np.linspace(0.35, 0.7, scene.shape[1])[None, :], scene.shape[0], 0)
-    hazy = _hazed(scene, haze, (0.8, 0.8, 0.8))
-    stage = NormalizeLight(NormalizeLightParams(tiles=4), SETUP)
-    assert "flat_image" in stage.writes
-    ctx = _ctx(hazy)
-    stage.process(ctx)
-    one, _ = _light(hazy)
-    assert ctx.flat_image is not None and ctx.flat_image.shape == hazy.shape
-    # On the far card the flat view has the colour the one-black-point correction gives
-    # (its white balance and exposure are the tiled image's, so not its levels), paler than
-    # the tiled image.
-    far = (RED_CARD[0], RED_CARD[1] + 320)
-    flat_hue, flat_sat = _hue_sat(ctx.flat_image[far])
-    one_hue, one_sat = _hue_sat(one[far])
-    assert abs(flat_hue - one_hue) <= 2 and abs(flat_sat - one_sat) <= 15
-    assert _hue_sat(ctx.image[far])[1] > flat_sat + 30
-    for clear_ctx in (_ctx(_scene()), _ctx(hazy)):
-        tiles = 1 if clear_ctx.image is hazy else 4
-        NormalizeLight(NormalizeLightParams(tiles=tiles), SETUP).process(clear_ctx)
-        assert clear_ctx.flat_image is None  # clear, or one black point anyway
-    clear_tiled, clear_one = _ctx(_scene()), _light(_scene())[0]
-    stage.process(clear_tiled)
-    assert np.array_equal(clear_tiled.image, clear_one)  # no haze: tiles change nothing
-
-
-def _red_patch_params(**haze: Any) -> HsvHysteresisParams:
-    return HsvHysteresisParams(strong=[[[170, 160, 90], [3, 255, 255]]],
-                               weak=[[[165, 100, 40], [7, 255, 255]]], min_strong_px=4, **haze)
-
-
-def test_under_haze_strong_pixels_need_the_value_of_paint() -> None:
-    params = _red_patch_params(haze_min_value=120)
-    assert value_floor(_red_patch_params(), 0.3) == 0  # no setting: the ranges alone
-    assert value_floor(params, None) == 90 == value_floor(params, 1.0)
-    assert value_floor(params, 0.75) == 105 and value_floor(params, 0.4) == 120
-    img = np.full((60, 120, 3), 128, np.uint8)
-    img[10:50, 10:50] = (20, 20, 100)  # a deep red as dark as dehazed brown wood (V 100)
-    img[10:50, 70:110] = (30, 30, 200)  # paint (V 200)
-    stage = HsvHysteresis(params, SETUP)
-    assert "transmission" in stage.slots_read()
-    for transmission, wood_kept in ((1.0, True), (0.4, False)):
-        ctx = _ctx(img)
-        ctx.transmission = transmission
-        stage.process(ctx)
-        assert ctx.mask is not None
-        assert bool(ctx.mask[30, 30]) is wood_kept and ctx.mask[30, 90] == 255, transmission
-    with pytest.raises(ValidationError):
-        _red_patch_params(haze_min_value=300)
-
-
-def test_under_tiled_haze_strong_pixels_must_be_red_with_one_black_point() -> None:
-    params = _red_patch_params(haze_flat_strong=[[[168, 60, 0], [3, 255, 255]]])
-    img = np.full((60, 120, 3), 128, np.uint8)
-    img[10:50, 10:50] = (30, 30, 200)  # red in the tiled correction ...
-    img[10:50, 70:110] = (30, 30, 200)
-    flat = img.copy()
-    flat[10:50, 10:50] = (60, 110, 200)  # ... but orange with one black point
-    flat[10:50, 70:110] = (90, 90, 170)  # ... still red, paler
-    stage = HsvHysteresis(params, SETUP)
-    assert "flat_image" in stage.slots_read()
-    assert "flat_image" not in HsvHysteresis(_red_patch_params(), SETUP).slots_read()
-    for flat_image, orange_kept in ((None, True), (flat, False)):
-        ctx = _ctx(img)
-        ctx.transmission, ctx.flat_image = 0.4, flat_image
-        stage.process(ctx)
-        assert ctx.mask is not None
-        assert bool(ctx.mask[30, 30]) is orange_kept and ctx.mask[30, 90] == 255
-
-
 def _brick_and_plate(rng: np.random.Generator) -> tuple[np.ndarray, Blob, Blob]:
     """A picture of a red brick patch (pale mortar joints every 12 px) and a red plate, both
     with sensor-like noise, and their outlines."""
@@ -262,48 +190,6 @@ def _hits_and_false(cli, clip: Path, pipeline: Path | str,
 
 #: The default's texture rule, as pipelines/red-obstacle.yaml writes it.
 UNIFORM_LINE = "  - uniform_regions: {max_detail: 0.12, when: haze}\n"
-#: The default's settings for haze thickening across the frame (a black point per tile and
-#: the two checks that follow from it), as pipelines/red-obstacle.yaml writes them.
-TILE_SETTINGS = (", tiles: 4}", "      haze_flat_strong: [[[168, 60, 0], [3, 255, 255]]]\n",
-                 "      haze_min_value: 120\n")
-
-
-def _without(tmp_path: Path, name: str, settings: tuple[str, ...]) -> Path:
-    """The default pipeline with these lines or pieces taken out, as a file."""
-    text = (REPO / "pipelines" / "red-obstacle.yaml").read_text()
-    for setting in settings:
-        assert setting in text, setting
-        text = text.replace(setting, "}" if setting.endswith("}") else "")
-    path = tmp_path / name
-    path.write_text(text)
-    return path
-
-
-def _haze_clip(tmp_path: Path, seed: int) -> tuple[Path, list[dict[str, Any]]]:
-    render_field = load_sample_script("render_field")
-    clip = tmp_path / f"haze-{seed}.mp4"
-    truth = render_field.render_condition(clip, render_field.CONDITION_BY_NAME["haze"], seed,
-                                          54, preset="veryfast")
-    return clip, truth
-
-
-def test_a_black_point_per_tile_finds_paint_where_the_haze_is_thicker(
-        cli, tmp_path: Path) -> None:
-    """Rendered haze, seed 511 (tuned on): haze thickens towards the obstacle's side of the
-    frame, so the frame's one black point leaves the paint pale; with a black point per tile
-    it is found, and the two checks keep orange (seed 504) from being taken for it."""
-    default = REPO / "pipelines" / "red-obstacle.yaml"
-    clip, truth = _haze_clip(tmp_path, 511)
-    recall, false = _hits_and_false(cli, clip, default, truth)
-    assert recall >= 0.95 and false == 0, (recall, false)
-    one_black = _without(tmp_path, "one-black.yaml", TILE_SETTINGS)
-    assert _hits_and_false(cli, clip, one_black, truth)[0] <= 0.5
-    clip, truth = _haze_clip(tmp_path, 504)
-    recall, false = _hits_and_false(cli, clip, default, truth)
-    assert recall >= 0.95 and false == 0, (recall, false)
-    unchecked = _without(tmp_path, "unchecked.yaml", TILE_SETTINGS[1:])
-    _, false = _hits_and_false(cli, clip, unchecked, truth)
-    assert false >= sum(not r["present"] for r in truth) / 2, false
 
 
 def test_under_haze_brick_courses_lit_up_red_are_no_obstacle(cli, tmp_path: Path) -> None:
@@ -311,9 +197,14 @@ def test_under_haze_brick_courses_lit_up_red_are_no_obstacle(cli, tmp_path: Path
     patch of brick as red as the paint and larger than the obstacle. Without the texture
     rule the brick is a false obstacle in most frames without one and hides the obstacle in
     most with one; with it, neither."""
-    clip, truth = _haze_clip(tmp_path, 510)
+    render_field = load_sample_script("render_field")
+    clip = tmp_path / "haze-510.mp4"
+    truth = render_field.render_condition(clip, render_field.CONDITION_BY_NAME["haze"], 510,
+                                          54, preset="veryfast")
     default = REPO / "pipelines" / "red-obstacle.yaml"
-    without = _without(tmp_path, "without.yaml", (UNIFORM_LINE,))
+    without = tmp_path / "without.yaml"
+    assert UNIFORM_LINE in default.read_text()
+    without.write_text(default.read_text().replace(UNIFORM_LINE, ""))
     recall, false = _hits_and_false(cli, clip, default, truth)
     assert recall >= 0.95 and false == 0, (recall, false)
     recall, false = _hits_and_false(cli, clip, without, truth)
@@ -331,8 +222,8 @@ def test_the_haze_rules_find_obstacles_one_gray_black_point_loses(cli, tmp_path:
     default = REPO / "pipelines" / "red-obstacle.yaml"
     before = tmp_path / "before.yaml"
     text = default.read_text()
-    settings = ("{black_colour: darkest, tiles: 4}", "haze_area_px: 40, ",
-                "      haze_strong_share: 0.5\n", UNIFORM_LINE, *TILE_SETTINGS[1:])
+    settings = ("{black_colour: darkest}", "haze_area_px: 40, ", "      haze_strong_share: 0.5\n",
+                UNIFORM_LINE)
     for setting in settings:
         assert setting in text
         text = text.replace(setting, "{}" if setting.startswith("{") else "")
