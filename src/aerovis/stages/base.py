@@ -37,8 +37,6 @@ SLOTS: dict[str, str] = {
     "events": "event records written after the frame's record, from `events`",
     "transmission": "the share of the scene's light that reaches the camera through haze "
     "(1: clear), from `normalize_light`",
-    "flat_image": "the frame corrected as `image` but with one black point for the whole frame "
-    "(from `normalize_light` with `tiles` in a hazy frame, else unset)",
 }
 
 
@@ -71,9 +69,6 @@ class FrameContext:
     #: How much of the scene's light comes through the haze (1: clear), as `normalize_light`
     #: estimated it; dehazing amplifies noise by its inverse.
     transmission: float | None = None
-    #: With a black point per tile under haze: the frame corrected with the frame's one black
-    #: point, whose hues a tile's black point has not pushed (orange or brown into red).
-    flat_image: np.ndarray | None = None
     detections: list[Detection] = field(default_factory=list)
     #: Event records (`event`, what caused it) the runner writes after the frame's record.
     events: list[dict[str, Any]] = field(default_factory=list)

@@ -1,6 +1,6 @@
 """`hsv_hysteresis`: colour regions grown from strong pixels into weaker ones.
 
-Inputs: image (and transmission, flat_image with the haze settings). Outputs: mask.
+Inputs: image. Outputs: mask.
 One HSV band forces a choice: tight enough to refuse orange and skin, it loses an obstacle's
 shaded, blurred or noisy edge; loose enough to keep that edge, it takes in the clutter. Here
 a pixel inside the `strong` ranges starts a region, and the region takes every connected
@@ -9,13 +9,6 @@ than `min_strong_px` strong pixels, or whose strong pixels are less than `min_st
 of it, is dropped: a patch of brick, wood or skin with a few noisy red pixels is mostly weak,
 an obstacle mostly strong, at any distance. Under haze (the `transmission` normalize_light
 estimated) `haze_strong_share` asks for more: dehazing stretched the noise with the colours.
-Two more haze settings follow from a black point set per tile (normalize_light's `tiles`),
-which brings faded paint back where the haze is thicker than the frame's least hazy part but
-can also take a tile's black point too far and push a brown or orange surface into red:
-`haze_flat_strong` asks a strong pixel to be red in `flat_image` too (the frame corrected
-with its one black point, which stays under the haze and keeps hues in order), and
-`haze_min_value` raises the strong pixels' value bound (dehazing deepens a dark brown wood or
-brick into red, but does not make it as bright as paint).
 `max_grow_px` bounds how far a region grows from its strong pixels: a blurred or shaded edge
 is a few pixels wide, and an obstacle on a brown floor must not take the floor in.
 
@@ -62,16 +55,6 @@ class HsvHysteresisParams(Params):
         "min_strong_share towards this, reached at transmission 0.5 or less (from "
         "normalize_light); null: min_strong_share in every frame",
     )
-    haze_flat_strong: list[HsvRange] | None = Field(
-        None,
-        description="where normalize_light wrote flat_image (a black point per tile, under "
-        "haze), a strong pixel must also be inside one of these ranges there; null: no check",
-    )
-    haze_min_value: int | None = Field(
-        None, ge=0, le=255,
-        description="under haze the strong pixels' lowest value rises from the strong ranges' "
-        "towards this, reached at transmission 0.5 or less; null: the ranges' own, V levels",
-    )
 
 
 #: Transmission at and below which `haze_strong_share` applies in full.
@@ -82,27 +65,10 @@ def strong_share_needed(p: HsvHysteresisParams, transmission: float | None) -> f
     """The share of strong pixels a region needs in a frame of this transmission: dehazing
     stretches the noise with the colours, so a patch of brick or skin gets scattered strong
     pixels among weak ones, while a painted surface stays strong nearly all over."""
-    if p.haze_strong_share is None:
+    if p.haze_strong_share is None or transmission is None or transmission >= 1.0:
         return p.min_strong_share
-    ramp = haze_ramp(transmission)
+    ramp = min(1.0, (1.0 - transmission) / (1.0 - HAZE_FULL_TRANSMISSION))
     return p.min_strong_share + (p.haze_strong_share - p.min_strong_share) * ramp
-
-
-def haze_ramp(transmission: float | None) -> float:
-    """How much of a haze setting applies: 0 in a clear frame (or with no estimate), rising
-    linearly to 1 at `HAZE_FULL_TRANSMISSION` and below."""
-    if transmission is None or transmission >= 1.0:
-        return 0.0
-    return min(1.0, (1.0 - transmission) / (1.0 - HAZE_FULL_TRANSMISSION))
-
-
-def value_floor(p: HsvHysteresisParams, transmission: float | None) -> int:
-    """The lowest value a strong pixel may have in a frame of this transmission (0: the
-    strong ranges' own bounds apply alone)."""
-    if p.haze_min_value is None:
-        return 0
-    own = min(int(lower[2]) for lower, _ in p.strong)
-    return round(own + max(0, p.haze_min_value - own) * haze_ramp(transmission))
 
 
 def swapped_spans(ranges: list[list[list[int]]]) -> list[Span]:
@@ -189,31 +155,10 @@ class HsvHysteresis(Stage):
         super().__init__(params, setup)
         self._strong = swapped_spans(params.strong)
         self._weak = swapped_spans(params.weak)
-        self._flat = swapped_spans(params.haze_flat_strong) if params.haze_flat_strong else None
 
     def slots_read(self) -> tuple[str, ...]:
-        p = self.params
-        slots = self.reads
-        if p.haze_strong_share is not None or p.haze_min_value is not None:
-            slots = (*slots, "transmission")
-        return (*slots, "flat_image") if self._flat else slots
-
-    def _haze_checks(self, ctx: FrameContext, hsv: np.ndarray, strong: np.ndarray) -> None:
-        """Clear the strong pixels that fail the haze settings, in place, inside the box
-        of the strong pixels (nothing to do in a clear frame)."""
-        floor = value_floor(self.params, ctx.transmission)
-        flat = ctx.flat_image if self._flat else None
-        if floor == 0 and flat is None:
-            return
-        rows, cols = _search_box(strong, 0)
-        box = strong[rows, cols]
-        if floor:
-            bright = cv2.threshold(hsv[rows, cols, 2], floor - 1, 255, cv2.THRESH_BINARY)[1]
-            box = cv2.bitwise_and(box, bright)
-        if flat is not None and self._flat is not None:
-            flat_hsv = cv2.cvtColor(flat[rows, cols], cv2.COLOR_RGB2HSV)
-            box = cv2.bitwise_and(box, ranges_mask(flat_hsv, self._flat))
-        strong[rows, cols] = box
+        hazy = self.params.haze_strong_share is not None
+        return (*self.reads, "transmission") if hazy else self.reads
 
     def process(self, ctx: FrameContext) -> None:
         p: HsvHysteresisParams = self.params
@@ -221,8 +166,6 @@ class HsvHysteresis(Stage):
         hsv = cv2.cvtColor(ctx.image, cv2.COLOR_RGB2HSV)
         strong = ranges_mask(hsv, self._strong)
         mask = np.zeros_like(strong)
-        if cv2.countNonZero(strong):
-            self._haze_checks(ctx, hsv, strong)
         if cv2.countNonZero(strong):
             rows, cols = _search_box(strong, (p.max_grow_px or 0) + 1)
             weak = ranges_mask(hsv[rows, cols], self._weak)

@@ -1,9 +1,7 @@
 """`normalize_light`: undo the frame's colour cast, haze and exposure before colour masks.
 
-Inputs: image. Outputs: image (a corrected copy; the decoded frame is left untouched),
-transmission (how much of the scene's light came through the haze, 1 when clear) and, with
-`tiles` in a hazy frame, flat_image: the same correction with the frame's one black point
-(a later stage can check hues there that a tile's black point may have pushed).
+Inputs: image. Outputs: image (a corrected copy; the decoded frame is left untouched) and
+transmission (how much of the scene's light came through the haze, 1 when clear).
 A fixed hue band is only as good as the light: a blue cast pulls red towards magenta, warm
 tungsten light pushes orange and skin into red, haze washes saturation out and a dark frame
 leaves too little of it to threshold. This stage estimates, per frame and from a sparse
@@ -254,12 +252,9 @@ def black_levels(floor: np.ndarray, shape: tuple[int, int], step: int, darkest: 
     return np.clip(plane, darkest, darkest * (1.0 + p.max_black_spread))
 
 
-def light_tables(image: np.ndarray, p: NormalizeLightParams,
-                 ) -> tuple[np.ndarray, float, np.ndarray | None]:
-    """The (rows, cols, 256, 3) lookup tables that correct this frame, one a tile (one for
-    the frame when no black point is removed), the haze's transmission: 1 less the removed
-    black point's share of the white (1: clear), and, when the tiles' black points differ,
-    the (256, 3) table of the same correction with the frame's one black point.
+def light_tables(image: np.ndarray, p: NormalizeLightParams) -> tuple[np.ndarray, float]:
+    """The (rows, cols, 256, 3) lookup tables that correct this frame, one a tile, and the
+    haze's transmission: 1 less the removed black point's share of the white (1: clear).
 
     Haze adds light and a cast or an exposure multiplies it, in linear light, not in the
     camera's gamma-encoded values: subtracting a black point from code values would make
@@ -272,9 +267,8 @@ def light_tables(image: np.ndarray, p: NormalizeLightParams,
     sampled = image[::step, ::step]
     codes = sampled.reshape(-1, 3)
     sample = _LINEAR[codes]
-    rows, cols = [(0, shape[0])], [(0, shape[1])]
-    black = np.zeros((1, 1, 3), np.float32)
-    flat_black: np.ndarray | None = None
+    rows, cols = (tile_bounds(n, p.tiles) for n in shape)
+    black = np.zeros((len(rows), len(cols), 3), np.float32)
     transmission = 1.0
     if p.black_percentile > 0:
         # From the darkest channel of each pixel (haze lifts every channel by the airlight;
@@ -285,15 +279,12 @@ def light_tables(image: np.ndarray, p: NormalizeLightParams,
         weight = _haze_weight(darkest / max(white_raw, 1e-6), p.haze_from_share,
                               p.haze_full_share)
         if weight > 0:
-            rows, cols = (tile_bounds(n, p.tiles) for n in shape)
-            cap = p.max_black_share * white_raw
-            levels = np.minimum(black_levels(floor, shape, step, darkest, p), cap) * weight
+            levels = np.minimum(black_levels(floor, shape, step, darkest, p),
+                                p.max_black_share * white_raw) * weight
             tint = _airlight_tint(sample, p.black_percentile) if (
                 p.black_colour == "darkest") else np.ones(3, np.float32)
             black = (levels[..., None] * tint[None, None, :]).astype(np.float32)
             transmission = max(0.01, 1.0 - float(levels.mean()) / max(white_raw, 1e-6))
-            if levels.size > 1:
-                flat_black = (min(darkest, cap) * weight * tint).astype(np.float32)
     # Each sample pixel loses its own tile's black.
     tile_of_row = np.searchsorted([r1 for _, r1 in rows], np.arange(0, shape[0], step), "right")
     tile_of_col = np.searchsorted([c1 for _, c1 in cols], np.arange(0, shape[1], step), "right")
@@ -312,13 +303,9 @@ def light_tables(image: np.ndarray, p: NormalizeLightParams,
     brightest = _channel_max(lifted * gains)
     white = max(float(_quantile(brightest, p.white_percentile)), 1e-4)
     gain = min(float(_LINEAR[p.white_level]) / white, p.max_gain)
-    scale = (gains * gain)[None, None, None, :]
-    tables = _to_srgb((_LINEAR[None, None, :, None] - black[:, :, None, :]) * scale)
-    flat = None
-    if flat_black is not None:
-        flat = _to_srgb((_LINEAR[:, None] - flat_black[None, :]) * scale[0, 0])
-        flat = np.clip(flat + 0.5, 0, 255).astype(np.uint8)
-    return np.clip(tables + 0.5, 0, 255).astype(np.uint8), transmission, flat
+    tables = _to_srgb((_LINEAR[None, None, :, None] - black[:, :, None, :])
+                      * (gains * gain)[None, None, None, :])
+    return np.clip(tables + 0.5, 0, 255).astype(np.uint8), transmission
 
 
 @register
@@ -328,13 +315,12 @@ class NormalizeLight(Stage):
                "exposure as lookup tables; estimates the haze's transmission.")
     Params = NormalizeLightParams
     reads = ("image",)
-    writes = ("image", "transmission", "flat_image")
+    writes = ("image", "transmission")
     concurrent = True
 
     def process(self, ctx: FrameContext) -> None:
         image = ctx.image
-        tables, ctx.transmission, flat = light_tables(image, self.params)
-        ctx.flat_image = None if flat is None else cv2.LUT(image, flat.reshape(256, 1, 3))
+        tables, ctx.transmission = light_tables(image, self.params)
         out = np.empty_like(image)
         # Each tile through its own three-channel table, written in place: as fast as one
         # table per plane with a split and a merge, which the tiles would need per tile.
