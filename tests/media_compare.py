@@ -21,6 +21,10 @@ PIXEL_KEYS = frozenset({"bbox", "center", "radius_px", "width_px", "height_px"})
 #: 0.11 px apart at 30 frames/s), so that rates get the tolerance positions get.
 RATE_KEYS = frozenset({"velocity_px_s"})
 RATE_PER_PX = 10.0
+#: Detection keys whose values are positions over half the frame (-1..1), and that half
+#: in pixels on the samples (1280x720: the shorter side's), so they too get `px`.
+HALF_FRAME_KEYS = frozenset({"offset"})
+HALF_FRAME_PX = 360.0
 
 
 def assert_images_close(fresh: Path, shipped: Path, mean_levels: float = 0.5,
@@ -68,6 +72,8 @@ def _numbers_close(fresh: Any, shipped: Any, key: str, px: float, rel: float) ->
         return abs(fresh - shipped) <= px
     if key in RATE_KEYS:
         return abs(fresh - shipped) <= px * RATE_PER_PX
+    if key in HALF_FRAME_KEYS:
+        return abs(fresh - shipped) <= px / HALF_FRAME_PX
     return math.isclose(fresh, shipped, rel_tol=rel, abs_tol=1e-3)
 
 
@@ -75,8 +81,8 @@ def assert_detections_close(fresh: list[dict[str, Any]], shipped: list[dict[str,
                             px: float = 1.0, rel: float = 0.03,
                             max_frames_differing: int = 0) -> None:
     """Frame records of the same media on two machines: the same frames, and per frame the
-    same labels, with positions within `px` pixels, velocities within `px` x `RATE_PER_PX`
-    px/s and other numbers within `rel`. Up to
+    same labels, with positions within `px` pixels (offsets within `px` of half the frame),
+    velocities within `px` x `RATE_PER_PX` px/s and other numbers within `rel`. Up to
     `max_frames_differing` frames may disagree (an object on the edge of a threshold)."""
     assert [(r["frame"], r["t"]) for r in fresh] == [(r["frame"], r["t"]) for r in shipped]
     differing = []
