@@ -4,7 +4,7 @@ the facades, and the speed of both red pipelines, in one run.
     python benchmarks/field_accuracy.py [--frames 54] [--rounds 3] [--seeds all]
 
 Red obstacle: samples/render_field.py renders every condition (colour casts, haze, dark,
-bright, exposure drift, motion blur, far, far at crf 30-36) from five groups of seeds: the
+bright, exposure drift, motion blur, far, far at crf 30-36) from six groups of seeds: the
 seeds the default's parameters were tuned on, and groups held out of that tuning, each
 scored and reported separately (see SEED_GROUPS for which were looked at when). Clips are
 cached in benchmarks/out/field/. Both pipelines run on the same decoded frames. Per
@@ -64,18 +64,21 @@ OUT = REPO / "benchmarks" / "out"
 #: then looked at (the strong saturation bound went from 170 to 160 after the held-out blue
 #: cast), so the final seeds, rendered after that change, were the untouched check. The haze
 #: round (haze varied across the frame, the haze rules) was tuned on 11-19 (haze only), and
-#: the untouched seeds 401-403 were rendered and scored once at its end.
+#: the untouched seeds 401-403 were rendered and scored once at its end. The texture round
+#: (`uniform_regions`) was tuned on 11-19 and 500-511 (haze only), and the check seeds
+#: 601-603 were rendered and scored once at its end.
 TUNING_SEEDS = (11, 12, 13)
 HELD_OUT_SEEDS = (101, 102, 103)
 FRESH_SEEDS = (201, 202, 203)
 FINAL_SEEDS = (301, 302, 303)
 UNTOUCHED_SEEDS = (401, 402, 403)
+CHECK_SEEDS = (601, 602, 603)
 #: More seeds the haze settings were tuned on (with 11-13; `--seeds haze-tuning`, not in `all`).
-HAZE_TUNING_SEEDS = (14, 15, 16, 17, 18, 19)
+HAZE_TUNING_SEEDS = (14, 15, 16, 17, 18, 19, *range(500, 512))
 SEED_GROUPS = {"tuning": TUNING_SEEDS, "held-out": HELD_OUT_SEEDS, "fresh": FRESH_SEEDS,
-               "final": FINAL_SEEDS, "untouched": UNTOUCHED_SEEDS,
+               "final": FINAL_SEEDS, "untouched": UNTOUCHED_SEEDS, "check": CHECK_SEEDS,
                "haze-tuning": HAZE_TUNING_SEEDS}
-ALL_GROUPS = ("tuning", "held-out", "fresh", "final", "untouched")
+ALL_GROUPS = ("tuning", "held-out", "fresh", "final", "untouched", "check")
 RED_PIPELINES = ("red-obstacle-paper", "red-obstacle")
 ENTRY_PIPELINES = ("entry-points-paper", "entry-points")
 HIT_MARGIN_PX = 2.0
