@@ -37,7 +37,7 @@ class HoleRimsParams(Params):
         description="patches lie within this fraction of the region's box diagonal of it",
     )
     edge_fraction: float = Field(
-        0.06, gt=0, le=1,
+        0.04, gt=0, le=1,
         description="an edge is a 3x3 step of more than this fraction of the wall's median "
         "gray level (relative, so a dark exposure is read like a bright one)",
     )
@@ -48,8 +48,13 @@ class HoleRimsParams(Params):
     min_patch_px: int = Field(
         20, ge=1, description="smaller patches (texture grains) are left out, px"
     )
+    min_patch_fraction: float = Field(
+        0.0, ge=0, le=1,
+        description="patches smaller than this fraction of the region's area are left out "
+        "(slivers of bricks the hole's outline cut, between it and the joints)",
+    )
     open_px: int = Field(
-        1, ge=1, description="open the smooth pixels with this square kernel first, px, to "
+        5, ge=1, description="open the smooth pixels with this square kernel first, px, to "
         "cut narrow joins where a side's edge with a brick is faint (1: no opening)",
     )
 
@@ -76,7 +81,7 @@ def rim_patches(gray: np.ndarray, region: np.ndarray, reach_px: int,
             continue
         patch = (labels == label).astype(np.uint8)
         size = int(patch.sum())
-        if size < p.min_patch_px:
+        if size < max(p.min_patch_px, p.min_patch_fraction * int(region.sum())):
             continue
         border = (patch - cv2.erode(patch, _CROSS)) > 0
         border |= (cv2.dilate(patch, _CROSS) - patch) > 0
