@@ -35,7 +35,7 @@ stages:
   # A hole's lit broken sides are about as bright as brick, so the mask stops at the dark
   # room: smooth patches around a ragged region that share much of their border with it
   # (the sides, not a brick or the joints beyond) join it.
-  - hole_rims: {reach_fraction: 0.25, edge_fraction: 0.04, min_shared_fraction: 0.3, open_px: 5}
+  - hole_rims: {reach_fraction: 0.25, edge_fraction: 0.055, min_shared_fraction: 0.3, open_px: 5}
   - polygon: {epsilon_fraction: 0.02, hull: false}
   - classify:
       rules:

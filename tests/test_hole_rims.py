@@ -76,7 +76,7 @@ def _area(points: np.ndarray) -> float:
     return float(cv2.contourArea(points.reshape(-1, 1, 2).astype(np.int32)))
 
 
-PIPELINE_PARAMS = {"reach_fraction": 0.25, "edge_fraction": 0.04,
+PIPELINE_PARAMS = {"reach_fraction": 0.25, "edge_fraction": 0.055,
                    "min_shared_fraction": 0.3, "open_px": 5}
 
 

@@ -5,12 +5,12 @@ A hole in a thick wall shows its dark room through the far opening and, around i
 broken sides of the tunnel, lit from above. The lit sides are about as bright as the wall
 (brick in particular), so a darkness mask stops at the room and the hole is measured 5-20 %
 small. The sides are smooth patches without the wall's joints: split the picture around a
-ragged region into patches bounded by edges (a step of more than `edge_fraction` of the
-wall's brightness between neighbours) and add each patch that lies within reach of the
-region, is not part of the wall that runs beyond that reach (plaster, the grid of joints),
-and shares a good part of its border with the region (a brick touching the hole shares a
-little, a side strip wrapped around the room shares much of it). Rectangular regions
-(windows) are left alone.
+ragged region into patches bounded by edges (a step between neighbours of more than
+`edge_fraction` of the contrast between wall and region) and add each patch that lies within
+reach of the region, is not part of the wall that runs beyond that reach (plaster, the grid
+of joints), and shares a good part of its border with the region (a brick touching the hole
+shares a little, a side strip wrapped around the room shares much of it). Rectangular
+regions (windows) are left alone.
 """
 
 from __future__ import annotations
@@ -37,9 +37,10 @@ class HoleRimsParams(Params):
         description="patches lie within this fraction of the region's box diagonal of it",
     )
     edge_fraction: float = Field(
-        0.04, gt=0, le=1,
-        description="an edge is a 3x3 step of more than this fraction of the wall's median "
-        "gray level (relative, so a dark exposure is read like a bright one)",
+        0.055, gt=0, le=1,
+        description="an edge is a 3x3 step of more than this fraction of the contrast "
+        "between the wall's median gray level and the region's (relative, so a dark or hazy "
+        "exposure is read like a clear one)",
     )
     min_shared_fraction: float = Field(
         0.3, gt=0, le=1,
@@ -66,9 +67,10 @@ def rim_patches(gray: np.ndarray, region: np.ndarray, reach_px: int,
     near = cv2.dilate(region, cv2.getStructuringElement(
         cv2.MORPH_ELLIPSE, (2 * reach_px + 1, 2 * reach_px + 1))) > 0
     wall = outside & ~near
-    level = float(np.median(gray[wall])) if wall.any() else float(np.median(gray[outside]))
+    wall_level = float(np.median(gray[wall] if wall.any() else gray[outside]))
+    contrast = abs(wall_level - float(np.median(gray[region > 0])))
     step = cv2.morphologyEx(gray, cv2.MORPH_GRADIENT, _CROSS)
-    flat = ((step <= p.edge_fraction * max(level, 1.0)) & outside).astype(np.uint8)
+    flat = ((step <= p.edge_fraction * max(contrast, 1.0)) & outside).astype(np.uint8)
     if p.open_px > 1:
         flat = cv2.morphologyEx(flat, cv2.MORPH_OPEN, np.ones((p.open_px, p.open_px), np.uint8))
     count, labels = cv2.connectedComponents(flat, connectivity=4)
