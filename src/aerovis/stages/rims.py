@@ -49,11 +49,6 @@ class HoleRimsParams(Params):
     min_patch_px: int = Field(
         20, ge=1, description="smaller patches (texture grains) are left out, px"
     )
-    min_patch_fraction: float = Field(
-        0.0, ge=0, le=1,
-        description="patches smaller than this fraction of the region's area are left out "
-        "(slivers of bricks the hole's outline cut, between it and the joints)",
-    )
     open_px: int = Field(
         5, ge=1, description="open the smooth pixels with this square kernel first, px, to "
         "cut narrow joins where a side's edge with a brick is faint (1: no opening)",
@@ -73,23 +68,27 @@ def rim_patches(gray: np.ndarray, region: np.ndarray, reach_px: int,
     flat = ((step <= p.edge_fraction * max(contrast, 1.0)) & outside).astype(np.uint8)
     if p.open_px > 1:
         flat = cv2.morphologyEx(flat, cv2.MORPH_OPEN, np.ones((p.open_px, p.open_px), np.uint8))
-    count, labels = cv2.connectedComponents(flat, connectivity=4)
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(flat, connectivity=4)
     # A patch reaching beyond the reach is wall (plaster or the grid of joints).
-    beyond = np.unique(labels[wall])
+    beyond = set(np.unique(labels[wall]).tolist())
     touching = cv2.dilate(region, _CROSS, iterations=2 + p.open_px // 2) > 0
+    # Only patches that touch the region's neighbourhood can share border with it: the many
+    # brick faces further out are never looked at, and each patch only inside its own box.
+    candidates = set(np.unique(labels[touching]).tolist()) - beyond - {0}
+    height, width = labels.shape
     grown = np.zeros_like(region)
-    for label in range(1, count):
-        if label in beyond:
+    for label in sorted(candidates):
+        x, y, w, h, size = (int(v) for v in stats[label])
+        if size < p.min_patch_px:
             continue
-        patch = (labels == label).astype(np.uint8)
-        size = int(patch.sum())
-        if size < max(p.min_patch_px, p.min_patch_fraction * int(region.sum())):
-            continue
+        x0, y0, x1, y1 = max(0, x - 1), max(0, y - 1), min(width, x + w + 1), min(height, y + h + 1)
+        patch = (labels[y0:y1, x0:x1] == label).astype(np.uint8)
         border = (patch - cv2.erode(patch, _CROSS)) > 0
         border |= (cv2.dilate(patch, _CROSS) - patch) > 0
-        shared = float(np.count_nonzero(border & touching)) / max(np.count_nonzero(border), 1)
+        near_region = touching[y0:y1, x0:x1]
+        shared = float(np.count_nonzero(border & near_region)) / max(np.count_nonzero(border), 1)
         if shared >= p.min_shared_fraction:
-            grown |= patch
+            grown[y0:y1, x0:x1] |= patch
     return grown
 
 
