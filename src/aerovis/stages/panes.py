@@ -29,6 +29,9 @@ from aerovis.stages.contours import blob_from_contour
 from aerovis.stages.frames import opened_rectangle
 
 Box = tuple[int, int, int, int]
+#: A region trimmed by `trim_fraction` is taken as its pane when the opening keeps this much
+#: of its area and leaves a rectangle this close to one (a pane a dark brick touched).
+TRIM_KEPT_AREA, TRIM_RECTANGULARITY = 0.8, 0.95
 
 
 class MergePanesParams(Params):
@@ -194,7 +197,7 @@ class MergePanes(Stage):
         p: MergePanesParams = self.params
         if p.trim_fraction is None or rectangularity(blob) >= p.min_rectangularity:
             return blob
-        return opened_rectangle(blob, p.trim_fraction, 0.8, 0.95) or blob
+        return opened_rectangle(blob, p.trim_fraction, TRIM_KEPT_AREA, TRIM_RECTANGULARITY) or blob
 
     def _groups_joinable(self, image: np.ndarray, first: list[Blob],
                          second: list[Blob]) -> bool:
