@@ -32,6 +32,10 @@ stages:
   # frame. A ragged region that took bricks along its frame moves in to the frame's edge.
   - merge_panes: {min_area_px: 1500, trim_fraction: 0.25}
   - frame_edges: {max_texture_ratio: 1.0, min_hull_fill: 0.85, max_leak_fraction: 0.15}
+  # A hole's lit broken sides are about as bright as brick, so the mask stops at the dark
+  # room: smooth patches around a ragged region that share much of their border with it
+  # (the sides, not a brick or the joints beyond) join it.
+  - hole_rims: {reach_fraction: 0.25, edge_fraction: 0.055, min_shared_fraction: 0.3, open_px: 5}
   - polygon: {epsilon_fraction: 0.02, hull: false}
   - classify:
       rules:

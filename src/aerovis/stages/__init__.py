@@ -19,6 +19,7 @@ from aerovis.stages import (
     morphology,
     panes,
     polygon,
+    rims,
     shape,
     steering,
     texture,
@@ -31,6 +32,6 @@ from aerovis.stages.base import REGISTRY, FrameContext, Stage
 __all__ = [
     "REGISTRY", "FrameContext", "Stage", "chroma", "circle", "classify", "color", "contours",
     "detect", "edges", "emit", "events", "filters", "frames", "hysteresis", "intensity", "light",
-    "metric", "morphology", "panes", "polygon", "shape", "steering", "texture", "track", "ttc",
-    "undistort",
+    "metric", "morphology", "panes", "polygon", "rims", "shape", "steering", "texture", "track",
+    "ttc", "undistort",
 ]
