@@ -59,8 +59,10 @@ def rim_patches(gray: np.ndarray, region: np.ndarray, reach_px: int,
                 p: HoleRimsParams) -> np.ndarray:
     """Mask of the smooth patches around `region` (uint8 masks of one crop) that join it."""
     outside = region == 0
-    near = cv2.dilate(region, cv2.getStructuringElement(
-        cv2.MORPH_ELLIPSE, (2 * reach_px + 1, 2 * reach_px + 1))) > 0
+    # Within reach: a Euclidean distance transform costs the same at any reach, where a
+    # dilation by a disc of that radius grows with its area (seconds for a frame-sized hole).
+    near = cv2.distanceTransform(outside.astype(np.uint8), cv2.DIST_L2,
+                                 cv2.DIST_MASK_PRECISE) <= reach_px
     wall = outside & ~near
     wall_level = float(np.median(gray[wall] if wall.any() else gray[outside]))
     contrast = abs(wall_level - float(np.median(gray[region > 0])))
