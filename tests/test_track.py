@@ -114,8 +114,8 @@ def test_labels_are_tracked_apart() -> None:
 # ------------------------------------------------------------------ rendered clips
 
 @pytest.fixture(scope="module")
-def held_out(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[Path]]:
-    return render_held_out(tmp_path_factory.mktemp("tracks"))
+def held_out_crossing(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    return render_held_out(tmp_path_factory.mktemp("tracks"), "crossing")
 
 
 def _detect(cli, clip: Path, *extra: str) -> list[dict[str, Any]]:
@@ -134,13 +134,13 @@ def _offset_ids(records: list[dict[str, Any]], truth: list[dict[str, Any]], offs
     return records, truth
 
 
-def test_crossing_clips_meet_the_tracking_goals(cli, held_out) -> None:
+def test_crossing_clips_meet_the_tracking_goals(cli, held_out_crossing) -> None:
     """MOTA >= 0.95 and at most one id switch per 300 frames over the shipped clip and a
     held-out render together; each clip alone at least 0.94 (re-rendered pixels differ a
     little from machine to machine, and one clip is 300 frames: a frame is 0.2 %)."""
     all_records: list[dict[str, Any]] = []
     all_truth: list[dict[str, Any]] = []
-    for k, clip in enumerate([SHIPPED["crossing"], *held_out["crossing"]]):
+    for k, clip in enumerate([SHIPPED["crossing"], *held_out_crossing]):
         records, truth = _detect(cli, clip), truth_of(clip)
         result = score(records, truth)
         print(clip.name, result)

@@ -59,8 +59,7 @@ def _matched(records: list[dict[str, Any]], truth: list[dict[str, Any]]):
 
 @pytest.fixture(scope="module")
 def approach_clips(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
-    held = render_held_out(tmp_path_factory.mktemp("approach"))
-    return [SHIPPED["approach"], *held["approach"]]
+    return [SHIPPED["approach"], *render_held_out(tmp_path_factory.mktemp("approach"), "approach")]
 
 
 def test_ttc_against_the_true_time_to_contact(cli, approach_clips) -> None:

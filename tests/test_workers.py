@@ -48,15 +48,17 @@ def records_of(pipeline: str, source: Any, threads: int) -> list[dict[str, Any]]
     return sink.records
 
 
-@pytest.mark.parametrize("pipeline", ["red-obstacle-paper", "red-obstacle", "entry-points",
-                                      "entry-points-paper"])
-def test_workers_give_the_records_of_a_single_thread(pipeline: str) -> None:
+@pytest.mark.parametrize(("pipeline", "frames"), [
+    ("red-obstacle-paper", 60), ("red-obstacle", 60),
+    # Five times slower a frame on this clip (its floor is one frame-sized region): fewer.
+    ("entry-points", 20), ("entry-points-paper", 20)])
+def test_workers_give_the_records_of_a_single_thread(pipeline: str, frames: int) -> None:
     """Same process, same decoded frames: the records must be equal, in the same order."""
-    selection = FrameSelection(max_frames=60)
+    selection = FrameSelection(max_frames=frames)
     alone = records_of(pipeline, VideoSource(CLIP, selection), threads=0)
-    frames = [r for r in alone if "event" not in r]  # the default also writes event lines
-    assert len(frames) == 60
-    assert any(r["detections"] for r in frames)
+    written = [r for r in alone if "event" not in r]  # the default also writes event lines
+    assert len(written) == frames
+    assert any(r["detections"] for r in written)
     for threads in (1, 2, 3):
         assert records_of(pipeline, VideoSource(CLIP, selection), threads) == alone
 

@@ -21,14 +21,14 @@ def truth_of(clip: Path) -> list[dict[str, Any]]:
     return read_jsonl(clip.with_suffix(".truth.jsonl"))
 
 
-def render_held_out(folder: Path) -> dict[str, list[Path]]:
-    """Render the held-out clips into `folder`; their paths by kind."""
+def render_held_out(folder: Path, kind: str) -> list[Path]:
+    """Render the held-out clips of one kind into `folder` (only the kind a test scores: each
+    clip takes most of a minute to render)."""
     module = load_sample_script("render_tracks")
-    clips: dict[str, list[Path]] = {}
-    for kind, seeds in HELD_OUT.items():
-        for seed in seeds:
-            clip = folder / f"tracks-{kind}-{seed}.mp4"
-            rows = module.render_clip(clip, module.make_plan(kind, seed))
-            module.render.write_jsonl(clip.with_suffix(".truth.jsonl"), rows)
-            clips.setdefault(kind, []).append(clip)
+    clips = []
+    for seed in HELD_OUT[kind]:
+        clip = folder / f"tracks-{kind}-{seed}.mp4"
+        rows = module.render_clip(clip, module.make_plan(kind, seed))
+        module.render.write_jsonl(clip.with_suffix(".truth.jsonl"), rows)
+        clips.append(clip)
     return clips
