@@ -30,7 +30,9 @@ stages:
   # only part of its frame (the darker lower half) is filled to its hull; one that holds its
   # frame is not grown beyond it, and a course of bricks rougher than the wall beyond is no
   # frame. A ragged region that took bricks along its frame moves in to the frame's edge.
-  - merge_panes: {min_area_px: 1500, trim_fraction: 0.25}
+  # Panes of one window span the same length along the bar between them (a small window
+  # centred under a wide one lines up with it on its own side only).
+  - merge_panes: {min_area_px: 1500, trim_fraction: 0.25, min_span_share: 0.7}
   - frame_edges: {max_texture_ratio: 1.0, min_hull_fill: 0.85, max_leak_fraction: 0.15}
   # A hole's lit broken sides are about as bright as brick, so the mask stops at the dark
   # room: smooth patches around a ragged region that share much of their border with it

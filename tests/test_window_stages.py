@@ -115,6 +115,40 @@ def test_a_hole_beside_a_window_is_not_merged() -> None:
     assert len(_merge(ctx).contours) == 2
 
 
+def test_a_small_window_under_a_wide_one_stays_apart() -> None:
+    """Two windows whose frames the mask took whole, the small one centred under the wide
+    one, the wall between them shaded by the upper sill: flat and unlike the wall around, so
+    only the spans tell them apart (the small one lines up with the wide one on its own side
+    only)."""
+    image = _wall(np.random.default_rng(4))
+    _window(image, (100, 60, 300, 200), 14, (40, 44, 48), "none")
+    _window(image, (190, 290, 120, 150), 14, (40, 44, 48), "none")
+    image[260:290, 100:400] *= 0.85  # the sill's shadow
+    ctx = _glass_regions(image)
+    assert len(ctx.contours) == 2
+    regions = list(ctx.contours)
+    assert len(_merge(ctx).contours) == 1  # what min_overlap alone does
+    ctx.contours = regions
+    MergePanes(MergePanesParams(min_span_share=0.7), SETUP).process(ctx)
+    assert len(ctx.contours) == 2
+
+
+def test_one_pane_above_two_still_merges_with_a_span_share() -> None:
+    """A transom with a mullion below it: the upper pane spans both lower ones, which merge
+    first; their box then spans the upper pane's."""
+    image = _wall(np.random.default_rng(5))
+    _window(image, (200, 100, 240, 300), 16, (210, 214, 216), "none")
+    gx, gy, gw, gh = 216, 116, 208, 268
+    transom = gy + int(0.35 * gh)
+    image[transom - 4:transom + 4, gx:gx + gw] = (210, 214, 216)
+    image[transom:gy + gh, gx + gw // 2 - 4:gx + gw // 2 + 4] = (210, 214, 216)
+    ctx = _glass_regions(image)
+    assert len(ctx.contours) == 3
+    MergePanes(MergePanesParams(min_span_share=0.7), SETUP).process(ctx)
+    (merged,) = ctx.contours
+    assert np.allclose(merged.bbox, (gx, gy, gw, gh), atol=1)
+
+
 def _frames(ctx: FrameContext, **params: float) -> FrameContext:
     FrameEdges(FrameEdgesParams(**params), SETUP).process(ctx)
     return ctx

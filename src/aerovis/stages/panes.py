@@ -5,10 +5,11 @@ A window's frame may hold two to four panes of glass. When its bars are neither 
 nor much brighter than the wall, a mask finds each pane as its own region, and a pipeline
 reports several small windows where there is one. Two rectangular regions are panes of the
 same window when they line up along a shared side (their extents across the gap overlap by
-`min_overlap`), the gap between them is no wider than a bar (`max_gap_fraction` of the pair's
-size), and the gap is one flat colour along its length, as a bar is and a strip of brick wall
-between two windows is not. Merged panes are replaced by the convex hull of their outlines,
-which is the glass area with the bars; `frame_edges` then finds the frame around it.
+`min_overlap` of the shorter and, with `min_span_share`, of the longer one), the gap between
+them is no wider than a bar (`max_gap_fraction` of the pair's size), and the gap is one flat
+colour along its length, as a bar is and a strip of brick wall between two windows is not.
+Merged panes are replaced by the convex hull of their outlines, which is the glass area with
+the bars; `frame_edges` then finds the frame around it.
 Groups join when their boxes line up or when one pane of each does (on a turned wall three
 merged panes' box overlaps the fourth pane without holding it). With `trim_fraction`, a
 region made far from rectangular by a dark brick touching it is opened back to its pane
@@ -54,6 +55,12 @@ class MergePanesParams(Params):
         6, ge=0, le=442,
         description="a bar differs from the wall around the pair by at least this (BGR "
         "distance); a strip of that wall between two windows does not",
+    )
+    min_span_share: float | None = Field(
+        None, gt=0, le=1,
+        description="shared extent along the gap / the longer pane's, at least: the panes of "
+        "one window span the same frame, where a small window under a wide one lines up with "
+        "it only on the small one's side (null: `min_overlap` alone)",
     )
     trim_fraction: float | None = Field(
         None, gt=0, le=0.5,
@@ -177,7 +184,10 @@ class MergePanes(Stage):
         gap = gap_between(a, b, p.min_overlap)
         if gap is None:
             return False
-        axis, start, end, _, _ = gap
+        axis, start, end, low, high = gap
+        longer = max(a[3], b[3]) if axis == "x" else max(a[2], b[2])
+        if p.min_span_share is not None and high - low < p.min_span_share * longer:
+            return False
         extent = (max(a[0] + a[2], b[0] + b[2]) - min(a[0], b[0]) if axis == "x"
                   else max(a[1] + a[3], b[1] + b[3]) - min(a[1], b[1]))
         if end - start < -2 or end - start > max(p.min_gap_px, p.max_gap_fraction * extent):
