@@ -125,6 +125,9 @@ class HoleRims(Stage):
 
     def process(self, ctx: FrameContext) -> None:
         p: HoleRimsParams = self.params
+        ragged = [rectangularity(blob) < p.max_rectangularity for blob in ctx.contours]
+        if not any(ragged):
+            return  # windows only: no gray picture to make
         gray = cv2.cvtColor(ctx.image, cv2.COLOR_BGR2GRAY).astype(np.float32)
-        ctx.contours = [self._grown(gray, blob) if rectangularity(blob) < p.max_rectangularity
-                        else blob for blob in ctx.contours]
+        ctx.contours = [self._grown(gray, blob) if is_ragged else blob
+                        for blob, is_ragged in zip(ctx.contours, ragged, strict=True)]
