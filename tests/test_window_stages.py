@@ -282,6 +282,7 @@ BAD_PARAMS = [
     ("intensity_mask: {dark: {local: {}}}", "local needs weak_factor"),
     ("intensity_mask: {dark: {weak_factor: 0.9, local: {ring_px: 0}}}", "ring_px"),
     ("merge_panes: {min_area_px: -1}", "min_area_px"),
+    ("merge_panes: {min_span_share: 1.5}", "min_span_share"),
     ("gray: {channel: value}", "channel"),
 ]
 
