@@ -149,6 +149,24 @@ def test_one_pane_above_two_still_merges_with_a_span_share() -> None:
     assert np.allclose(merged.bbox, (gx, gy, gw, gh), atol=1)
 
 
+def test_three_tall_panes_merge_though_a_bar_is_wide_for_two_of_them() -> None:
+    """Three narrow panes of a tall window, two mullions 7 % of its width: a bar is 13 % of
+    the width of the two panes beside it, wider than `max_gap_fraction` allows across, but
+    small next to their height, the larger side of the pair."""
+    image = _wall(np.random.default_rng(15))
+    _window(image, (200, 60, 200, 360), 12, (210, 214, 216), "none")
+    gx, gy, gw, gh = 212, 72, 176, 336
+    pane = (gw - 2 * 14) // 3
+    for left in (gx + pane, gx + 2 * pane + 14):
+        image[gy:gy + gh, left:left + 14] = (210, 214, 216)
+    ctx = _glass_regions(image)
+    assert len(ctx.contours) == 3
+    widest_pair = 2 * pane + 14
+    assert 14 > MergePanesParams().max_gap_fraction * widest_pair  # too wide across alone
+    (merged,) = _merge(ctx).contours
+    assert np.allclose(merged.bbox, (gx, gy, gw, gh), atol=1)
+
+
 def _frames(ctx: FrameContext, **params: float) -> FrameContext:
     FrameEdges(FrameEdgesParams(**params), SETUP).process(ctx)
     return ctx

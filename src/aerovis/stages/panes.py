@@ -6,7 +6,7 @@ nor much brighter than the wall, a mask finds each pane as its own region, and a
 reports several small windows where there is one. Two rectangular regions are panes of the
 same window when they line up along a shared side (their extents across the gap overlap by
 `min_overlap` of the shorter and, with `min_span_share`, of the longer one), the gap between
-them is no wider than a bar (`max_gap_fraction` of the pair's size), and the gap is one flat
+them is no wider than a bar (`max_gap_fraction` of the larger side of the pair's box), and the gap is one flat
 colour along its length, as a bar is and a strip of brick wall between two windows is not.
 Merged panes are replaced by the convex hull of their outlines, which is the glass area with
 the bars; `frame_edges` then finds the frame around it.
@@ -41,7 +41,8 @@ class MergePanesParams(Params):
     )
     max_gap_fraction: float = Field(
         0.12, ge=0, le=0.5,
-        description="widest gap between panes, as a fraction of the pair's width or height",
+        description="widest gap between panes, as a fraction of the larger side of the box "
+        "holding both",
     )
     min_gap_px: float = Field(4, ge=0, description="gaps up to this are always allowed, px")
     min_overlap: float = Field(
@@ -188,8 +189,10 @@ class MergePanes(Stage):
         longer = max(a[3], b[3]) if axis == "x" else max(a[2], b[2])
         if p.min_span_share is not None and high - low < p.min_span_share * longer:
             return False
-        extent = (max(a[0] + a[2], b[0] + b[2]) - min(a[0], b[0]) if axis == "x"
-                  else max(a[1] + a[3], b[1] + b[3]) - min(a[1], b[1]))
+        # The pair's larger side: a bar is a share of the window's size, and the two panes
+        # next to one bar of a three-pane window span only two thirds of it across the bar.
+        extent = max(max(a[0] + a[2], b[0] + b[2]) - min(a[0], b[0]),
+                     max(a[1] + a[3], b[1] + b[3]) - min(a[1], b[1]))
         if end - start < -2 or end - start > max(p.min_gap_px, p.max_gap_fraction * extent):
             return False
         if end - start <= p.min_gap_px:
