@@ -162,7 +162,7 @@ def test_three_tall_panes_merge_though_a_bar_is_wide_for_two_of_them() -> None:
     ctx = _glass_regions(image)
     assert len(ctx.contours) == 3
     widest_pair = 2 * pane + 14
-    assert 14 > MergePanesParams().max_gap_fraction * widest_pair  # too wide across alone
+    assert MergePanesParams().max_gap_fraction * widest_pair < 14  # too wide across alone
     (merged,) = _merge(ctx).contours
     assert np.allclose(merged.bbox, (gx, gy, gw, gh), atol=1)
 

@@ -6,8 +6,9 @@ nor much brighter than the wall, a mask finds each pane as its own region, and a
 reports several small windows where there is one. Two rectangular regions are panes of the
 same window when they line up along a shared side (their extents across the gap overlap by
 `min_overlap` of the shorter and, with `min_span_share`, of the longer one), the gap between
-them is no wider than a bar (`max_gap_fraction` of the larger side of the pair's box), and the gap is one flat
-colour along its length, as a bar is and a strip of brick wall between two windows is not.
+them is no wider than a bar (`max_gap_fraction` of the larger side of the pair's box), and
+the gap is one flat colour along its length, as a bar is and a strip of brick wall between
+two windows is not.
 Merged panes are replaced by the convex hull of their outlines, which is the glass area with
 the bars; `frame_edges` then finds the frame around it.
 Groups join when their boxes line up or when one pane of each does (on a turned wall three
