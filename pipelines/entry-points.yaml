@@ -51,4 +51,7 @@ stages:
       estimate_yaw_from: window
       yaw_lines_min_fraction: 0.15
       drone: {width_m: 0.30, height_m: 0.15, margin_m: 0.05}
+      # Nothing under 0.2 m across is an entry for a drone: what is, in pixels, a far window
+      # but in metres a brick (0.065 m tall) or two courses the colour mask took for glass.
+      min_side_m: 0.2
   - emit: {label: entry}

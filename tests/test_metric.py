@@ -80,6 +80,26 @@ def test_passable_compares_the_drone_with_the_opening(cli, tmp_path) -> None:
     assert narrow["passable"] is False  # 0.40 m does not fit 0.30 m
 
 
+def test_a_region_a_brick_tall_is_no_entry_where_the_distance_is_known(cli, tmp_path) -> None:
+    """A 0.5 m opening and a 0.22 x 0.07 m dark patch (a brick's size) at 2 m: in pixels the
+    patch is as large as a window 6 m away; in metres it is under `min_side_m` (0.2 m in
+    entry-points) and is dropped. Without a distance nothing can be measured and both stay."""
+    image = _square_picture(0.5, 2.0)
+    brick_w, brick_h = (round(s * F_PX / 2.0) for s in (0.22, 0.07))
+    cv2.rectangle(image, (100, 100), (100 + brick_w - 1, 100 + brick_h - 1), (40, 40, 40), -1)
+    picture = tmp_path / "wall.png"
+    cv2.imwrite(str(picture), image)
+    calibration = _calibration_file(tmp_path)
+    measured = cli("detect", picture, "-p", "entry-points", "-q", "-c", calibration,
+                   "--distance", "2")
+    assert measured.code == 0, measured.stderr
+    (opening,) = measured.records[0]["detections"]
+    assert opening["width_m"] == pytest.approx(0.5, rel=0.02)
+    unmeasured = cli("detect", picture, "-p", "entry-points", "-q")
+    assert unmeasured.code == 0, unmeasured.stderr
+    assert len(unmeasured.records[0]["detections"]) == 2
+
+
 def test_distance_log_interpolates_and_gives_null_far_from_entries(tmp_path) -> None:
     log = tmp_path / "sonar.csv"
     # a byte-order mark and a surplus field on one row, as spreadsheet exports have

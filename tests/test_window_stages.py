@@ -301,6 +301,7 @@ BAD_PARAMS = [
     ("intensity_mask: {dark: {weak_factor: 0.9, local: {ring_px: 0}}}", "ring_px"),
     ("merge_panes: {min_area_px: -1}", "min_area_px"),
     ("merge_panes: {min_span_share: 1.5}", "min_span_share"),
+    ("metric_area: {min_side_m: 0, optional: true}", "min_side_m: must be > 0.0"),
     ("gray: {channel: value}", "channel"),
 ]
 

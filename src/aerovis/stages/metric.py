@@ -14,6 +14,8 @@ for the depth changing across the picture.
 
 `passable` asks whether the drone's cross-section plus margin fits inside the opening: the
 opening, drawn on the wall at 1 cm per pixel, eroded by that rectangle is not empty.
+With `min_side_m`, a region whose shorter side on the wall is smaller is dropped: in pixels
+a single brick off the wall's colour looks like a far window, in metres it is 6.5 cm tall.
 """
 
 from __future__ import annotations
@@ -57,6 +59,12 @@ class MetricAreaParams(Params):
         description="also estimate it from straight horizontal lines of the wall at least this "
         "fraction of the frame width long (brick courses, siding, sills), found in the decoded "
         "frame (null: off)",
+    )
+    min_side_m: float | None = Field(
+        None, gt=0,
+        description="drop regions whose shorter side on the wall is under this, m: one brick "
+        "or a course of them that the mask took for glass (null: keep all; frames without a "
+        "distance keep all)",
     )
 
 
@@ -149,3 +157,7 @@ class MetricArea(Stage):
                 footprint = (drone.width_m + 2 * drone.margin_m,
                              drone.height_m + 2 * drone.margin_m)
                 blob.extra["passable"] = fits_through(outline, footprint)
+        if distance is not None and self.params.min_side_m is not None:
+            ctx.contours = [b for b in ctx.contours
+                            if min(b.extra["width_m"], b.extra["height_m"])
+                            >= self.params.min_side_m]
