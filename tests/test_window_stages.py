@@ -13,6 +13,7 @@ import pytest
 
 from aerovis.frame import Frame
 from aerovis.stages.base import FrameContext, StageSetup
+from aerovis.stages.classify import rectangularity
 from aerovis.stages.contours import Contours, ContoursParams
 from aerovis.stages.filters import Gray, GrayParams
 from aerovis.stages.frames import FrameEdges, FrameEdgesParams, frame_step
@@ -165,6 +166,33 @@ def test_three_tall_panes_merge_though_a_bar_is_wide_for_two_of_them() -> None:
     assert MergePanesParams().max_gap_fraction * widest_pair < 14  # too wide across alone
     (merged,) = _merge(ctx).contours
     assert np.allclose(merged.bbox, (gx, gy, gw, gh), atol=1)
+
+
+def test_a_pane_in_the_box_of_three_the_mask_joined_completes_the_window() -> None:
+    """Four panes whose bars are shaded as dark as the glass below and left of the cross:
+    the mask joins three panes into an L, far from rectangular, and finds the fourth alone
+    in the L's box. Together they are one window, the glass with its bars."""
+    image = _wall(np.random.default_rng(16))
+    _window(image, (200, 100, 240, 300), 16, (210, 214, 216), "cross", 10)
+    gx, gy, gw, gh = 216, 116, 208, 268
+    mid_x, mid_y = gx + gw // 2, gy + int(0.4 * gh)
+    image[mid_y + 5:gy + gh, mid_x - 5:mid_x + 5] = GLASS  # the mullion below the transom
+    image[mid_y - 5:mid_y + 5, gx:mid_x - 5] = GLASS  # the transom's left half
+    ctx = _glass_regions(image)
+    assert sorted(rectangularity(b) >= 0.8 for b in ctx.contours) == [False, True]
+    (window,) = _merge(ctx).contours
+    assert np.allclose(window.bbox, (gx, gy, gw, gh), atol=2), window.bbox
+
+
+def test_a_hole_whose_box_holds_a_pane_stays_apart() -> None:
+    """A ragged hole and a small window in the corner of its box: together they cover too
+    little of that box to be one window's glass."""
+    image = _wall(np.random.default_rng(17))
+    cv2.fillPoly(image, [np.array([[150, 120], [420, 100], [300, 260], [170, 420]])], GLASS)
+    _window(image, (330, 300, 80, 100), 10, (210, 214, 216), "none")
+    ctx = _glass_regions(image)
+    assert len(ctx.contours) == 2
+    assert len(_merge(ctx).contours) == 2
 
 
 def _frames(ctx: FrameContext, **params: float) -> FrameContext:

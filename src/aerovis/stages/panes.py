@@ -15,7 +15,9 @@ Groups join when their boxes line up or when one pane of each does (on a turned 
 merged panes' box overlaps the fourth pane without holding it). With `trim_fraction`, a
 region made far from rectangular by a dark brick touching it is opened back to its pane
 first; a ragged region inside the box of merged panes (a pane whose sky reflection the mask
-missed) joins them, and the window is then their minimum-area rectangle.
+missed) joins them, and the window is then their minimum-area rectangle; so do panes
+inside the box of a ragged region that the mask made of a window's other panes (together
+they fill that box).
 """
 
 from __future__ import annotations
@@ -161,6 +163,13 @@ def merged(blobs: list[Blob]) -> Blob:
     return blob_from_contour(hull)
 
 
+def _fills_box(blobs: list[Blob], share: float) -> bool:
+    """Whether the regions cover at least `share` of the box holding them all (panes of one
+    window do, bars aside; a hole with a window beside it does not)."""
+    _, _, w, h = cv2.boundingRect(np.concatenate([b.points for b in blobs]))
+    return sum(b.area_px for b in blobs) >= share * w * h
+
+
 def rectangle_of(blobs: list[Blob], like: Blob) -> Blob:
     """The minimum-area rectangle of several regions, labelled as `like`: where a ragged
     region (a pane whose sky reflection the mask missed) joins a window, the hull would cut
@@ -256,6 +265,19 @@ class MergePanes(Stage):
             if inside:
                 result[id(group[0])] = rectangle_of(group + inside, group[0])
                 others = [b for b in others if all(b is not taken for taken in inside)]
+        # And the other way round: panes of a window whose other panes the mask already
+        # joined into one ragged region (an L of three panes, bars and all) fill its box.
+        for region in others:
+            slack = (region.bbox[0] - 2, region.bbox[1] - 2, region.bbox[2] + 4,
+                     region.bbox[3] + 4)
+            inside = [g for g in groups if id(g[0]) in result and within(
+                cv2.boundingRect(np.concatenate([b.points for b in g])), slack)]
+            if inside and _fills_box([region] + [b for g in inside for b in g],
+                                     p.min_rectangularity):
+                result[id(region)] = rectangle_of([region] + [b for g in inside for b in g],
+                                                  region)
+                for group in inside:
+                    del result[id(group[0])]
         kept = {id(b) for b in others}
         regions = [result.get(id(b), b) for b in contours if id(b) in kept or id(b) in result]
         if p.min_area_px is not None:
