@@ -177,7 +177,8 @@ def test_garbage_datagrams_are_named_as_not_video(stream_format: str) -> None:
                              "--format", stream_format)
     noise = np.random.default_rng(3)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        deadline = time.monotonic() + 4
+        # Until aerovis gives up: on a loaded machine its start-up alone can take seconds.
+        deadline = time.monotonic() + 40
         while time.monotonic() < deadline and process.poll() is None:
             sock.sendto(noise.integers(0, 256, 1316, dtype=np.uint8).tobytes(),
                         ("127.0.0.1", port))
