@@ -87,11 +87,16 @@ class Server:
         self.count, self.clients, self.mark = count, clients, mark
         self.header_size, self.first_timestamp_ms = header_size, first_timestamp_ms
         self.sent: list[tuple[int, float]] = []
+        self._units: list[tuple[bytes, bool]] = []
         self._listener = socket.create_server((host, port))
         self.port = self._listener.getsockname()[1]
         self._thread = threading.Thread(target=self._serve, daemon=True)
 
     def start(self) -> Server:
+        """Encode the stream, then listen: a client gets its first frame at once, however
+        long the encoder takes to start (libx265 takes a second or more on a loaded core)."""
+        self._units = list(encode(self.frames, self.codec, self.fps, count=self.count,
+                                  mark=self.mark))
         self._thread.start()
         return self
 
@@ -116,8 +121,7 @@ class Server:
     def _stream(self, connection: socket.socket) -> None:
         height, width = self.frames[0].shape[:2]
         started = time.perf_counter()
-        units = encode(self.frames, self.codec, self.fps, count=self.count, mark=self.mark)
-        for number, (unit, keyframe) in enumerate(units):
+        for number, (unit, keyframe) in enumerate(self._units):
             pause = started + number / self.fps - time.perf_counter()
             if pause > 0:
                 time.sleep(pause)
