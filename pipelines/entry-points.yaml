@@ -25,7 +25,8 @@ stages:
   - contours: {retrieval: external, min_area_px: 800}
   # Panes split by bars the mask missed become one window (small panes are kept until then;
   # a pane a dark brick touched is opened back to its rectangle first, and a ragged pane
-  # inside the box of the others joins them); its outline then grows from the glass to the
+  # inside the box of the others joins them, as do panes inside the box of a ragged region
+  # the mask made of the others); its outline then grows from the glass to the
   # outer edge of its frame where the frame is not already in the mask. A region that took
   # only part of its frame (the darker lower half) is filled to its hull; one that holds its
   # frame is not grown beyond it, and a course of bricks rougher than the wall beyond is no
