@@ -26,6 +26,7 @@ import statistics
 import sys
 import tempfile
 from collections import defaultdict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -196,15 +197,18 @@ def read_truth(path: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
-def render_held_out(folder: Path, seed: int, count: int) -> list[dict[str, Any]]:
-    """Render `count` random facades from `seed` into folder/facades with the sample script."""
+def render_held_out(folder: Path, seed: int, count: int,
+                    keep: Callable[[Any], bool] | None = None) -> list[dict[str, Any]]:
+    """Render `count` random facades from `seed` (those `keep` accepts, if given) into
+    folder/facades with the sample script."""
     spec = importlib.util.spec_from_file_location("render_facades",
                                                   SAMPLES / "render_facades.py")
     assert spec and spec.loader
     module = importlib.util.module_from_spec(spec)
     sys.modules["render_facades"] = module  # dataclasses look their module up while it loads
     spec.loader.exec_module(module)
-    return module.render_facades(folder / "facades", held_out_seed=seed, count=count)
+    return module.render_facades(folder / "facades", held_out_seed=seed, count=count,
+                                 keep=keep)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -31,7 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -728,16 +728,20 @@ def write_picture(path: Path, img: np.ndarray, quality: int = JPEG_QUALITY) -> N
     path.write_bytes(data.tobytes())
 
 
-def render_facades(folder: Path, held_out_seed: int | None = None, count: int = 40) -> list[Row]:
+def render_facades(folder: Path, held_out_seed: int | None = None, count: int = 40,
+                   keep: Callable[[Facade], bool] | None = None) -> list[Row]:
     """Write every facade picture, the calibration picture and truth.jsonl into folder.
 
     Without `held_out_seed` these are the shipped, hand-placed FACADES; with it, `count`
-    random facades drawn from that seed (a set held out from tuning). Returns the truth rows
-    (the lines of truth.jsonl); each "file" is relative to folder's parent, e.g.
-    "facades/plain-2m.jpg".
+    random facades drawn from that seed (a set held out from tuning). With `keep`, only the
+    facades it accepts (each is drawn and placed from its own seed, so they come out as in
+    the whole set). Returns the truth rows (the lines of truth.jsonl); each "file" is
+    relative to folder's parent, e.g. "facades/plain-2m.jpg".
     """
     folder.mkdir(parents=True, exist_ok=True)
     facades = FACADES if held_out_seed is None else random_facades(held_out_seed, count)
+    if keep is not None:
+        facades = tuple(f for f in facades if keep(f))
     rows: list[Row] = []
     for facade in (*facades, CALIBRATION):
         placed = place(np.random.default_rng([BASE_SEED, facade.seed, 0]), facade)

@@ -152,3 +152,19 @@ def test_every_window_on_the_shipped_brick_walls_is_found_whole() -> None:
     assert score["classification_pct"] == 100.0, score
     assert score["area_error_windows_pct"] <= 2.0, score
     assert score["false_on_bare_walls"] == 0, score
+
+
+def test_frames_on_heavy_jpeg_walls_are_found_whole(tmp_path: Path) -> None:
+    """Facing walls of tuning seed 4 saved at JPEG quality 22 to 35: the frame's colour
+    drifts towards its edge and the edge is smeared over several pixels, so the frame's
+    edge is the steepest change near where the profile leaves the frame's colour, and the
+    glass's blur is kept out of the frame's run. Before, a window there measured 17 % short
+    (its wood frame missed on brick) and windows were 7.5 % off on average."""
+    rows = entry_points.render_held_out(
+        tmp_path, seed=4, count=40,
+        keep=lambda facade: facade.condition == "jpeg" and facade.yaw_deg == 0)
+    assert len(rows) == 4  # three facades and the calibration picture
+    score = entry_points.evaluate("entry-points", rows, root=tmp_path)
+    assert score["recall_pct"] == 100.0, score
+    assert score["area_error_windows_pct"] <= 2.0, score
+    assert score["area_error_facing_pct"] <= 3.0, score

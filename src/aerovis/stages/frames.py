@@ -232,11 +232,17 @@ def frame_step(profile: np.ndarray, texture: np.ndarray, p: FrameEdgesParams,
     if departed.size == 0:
         return None
     k = first + int(departed[0])
+    # A frame whose colour drifts towards the edge (JPEG's blocks, a soft edge) departs a
+    # little early: the edge is the steepest change within a few pixels of that point.
+    near = np.arange(k, min(k + _EDGE_PX + 1, n - wall_px + 1))
+    k = int(near[np.argmax(distance[near + 1] - distance[near - 1])]) if near.size else k
     wall = np.median(profile[k:], axis=0)
     contrast = float(np.linalg.norm(wall - frame))
     if contrast < p.min_contrast_levels:
         return None
-    run = slice(1, max(2, k - _EDGE_PX))
+    # The run of frame colour, from the first pixel clear of the glass's blur (the second
+    # when the frame is wide enough to spare it: a median blur and JPEG smear the edge).
+    run = slice(2 if k - _EDGE_PX >= 5 else 1, max(2, k - _EDGE_PX))
     if float(distance[run].max()) > p.max_spread * contrast:
         return None  # the run before the edge is not one flat colour across
     # Nor along the side, nor much rougher than the wall beyond it: bricks between a window
