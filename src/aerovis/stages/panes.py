@@ -272,10 +272,9 @@ class MergePanes(Stage):
                      region.bbox[3] + 4)
             inside = [g for g in groups if id(g[0]) in result and within(
                 cv2.boundingRect(np.concatenate([b.points for b in g])), slack)]
-            if inside and _fills_box([region] + [b for g in inside for b in g],
-                                     p.min_rectangularity):
-                result[id(region)] = rectangle_of([region] + [b for g in inside for b in g],
-                                                  region)
+            window = [region] + [b for g in inside for b in g]
+            if inside and _fills_box(window, p.min_rectangularity):
+                result[id(region)] = rectangle_of(window, region)
                 for group in inside:
                     del result[id(group[0])]
         kept = {id(b) for b in others}
