@@ -39,8 +39,9 @@ def _brick_wall(rng: np.random.Generator, shape: tuple[int, int] = (360, 480)) -
     return img * (1.0 + 0.12 * grain)[..., None]
 
 
-def _with_hole(img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """The hole drawn like the facade renderer: lit smooth sides, a dark room inside."""
+def _with_hole(img: np.ndarray, rng: np.random.Generator, grit: int = 0) -> np.ndarray:
+    """The hole drawn like the facade renderer: lit smooth sides, a dark room inside;
+    `grit` specks of 4 x 4 px, a fifth darker or lighter, scattered over the sides."""
     front = np.zeros(img.shape[:2], np.uint8)
     cv2.fillPoly(front, [FRONT], 1)
     room = np.zeros_like(front)
@@ -48,6 +49,9 @@ def _with_hole(img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     rows = np.arange(img.shape[0], dtype=np.float32)[:, None]
     lit = np.clip(0.8 + 0.3 * (rows - 170) / 90, 0.5, 1.1) * np.ones(img.shape[:2], np.float32)
     lit += 0.05 * cv2.GaussianBlur(rng.normal(0, 1, lit.shape).astype(np.float32), (0, 0), 6)
+    for _ in range(grit):
+        y, x = int(rng.integers(80, 262)), int(rng.integers(130, 315))
+        lit[y:y + 4, x:x + 4] *= rng.choice([0.8, 1.2])
     sides = np.float32((58, 72, 120)) * lit[..., None]
     out = img.copy()
     out[front > 0] = sides[front > 0]
@@ -90,6 +94,17 @@ def test_a_holes_lit_sides_join_its_dark_room() -> None:
     x, y, _, h = grown.bbox
     fx, fy, _, fh = cv2.boundingRect(FRONT)
     assert abs(y + h - (fy + fh)) <= 6 and abs(x - fx) <= 6  # down and left, to the front
+
+
+@pytest.mark.parametrize("seed", [9, 10])
+def test_gritty_sides_join_too(seed: int) -> None:
+    """Specks on the sides make holes in their smooth patch; those are not its border with
+    the wall, so the share of border it has with the room stays (haze or a dark exposure
+    shrinks the edge threshold until sensor noise does the same)."""
+    rng = np.random.default_rng(seed)
+    image = _camera(_with_hole(_brick_wall(rng), rng, grit=200), rng)
+    (grown,) = _run(image, [_blob(ROOM)], **PIPELINE_PARAMS)
+    assert grown.area_px == pytest.approx(_area(FRONT), rel=0.08)
 
 
 def test_bricks_touching_a_hole_without_sides_are_not_taken() -> None:

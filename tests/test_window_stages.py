@@ -48,7 +48,7 @@ def _wall(rng: np.random.Generator, brick: bool = False) -> np.ndarray:
 
 def _window(image: np.ndarray, box: tuple[int, int, int, int], frame_px: int,
             frame_colour: tuple[int, int, int], bars: str = "cross", bar_px: int = 8) -> None:
-    """Frame, glass and bars (none, mullion, cross) in the [x, y, w, h] box."""
+    """Frame, glass and bars (none, mullion, transom, cross) in the [x, y, w, h] box."""
     x, y, w, h = box
     image[y:y + h, x:x + w] = frame_colour
     gx, gy, gw, gh = x + frame_px, y + frame_px, w - 2 * frame_px, h - 2 * frame_px
@@ -56,7 +56,7 @@ def _window(image: np.ndarray, box: tuple[int, int, int, int], frame_px: int,
     if bars in ("mullion", "cross"):
         mid = gx + gw // 2
         image[gy:gy + gh, mid - bar_px // 2:mid + bar_px // 2] = frame_colour
-    if bars == "cross":
+    if bars in ("transom", "cross"):
         mid = gy + int(0.4 * gh)
         image[mid - bar_px // 2:mid + bar_px // 2, gx:gx + gw] = frame_colour
 
@@ -228,6 +228,33 @@ def test_a_lone_step_beyond_one_side_is_not_a_frame() -> None:
     image[100:400, 200:440] = GLASS
     (region,) = _frames(_glass_regions(image)).contours
     assert np.allclose(region.bbox, (200, 100, 240, 300), atol=1), region.bbox
+
+
+def test_panes_whose_frames_meet_across_a_bar_like_the_wall_are_one_window() -> None:
+    """A frame 3 levels darker than the wall (a dark frame on dark brick): the bar between
+    the panes looks like a strip of wall to `merge_panes`, but each pane's frame search
+    crosses it, and two windows' frames cannot overlap."""
+    image = _wall(np.random.default_rng(11))
+    frame = tuple(c - 3 for c in WALL)
+    _window(image, (200, 90, 200, 300), 16, frame, "transom", 12)
+    ctx = _merge(_glass_regions(image))
+    assert len(ctx.contours) == 2  # the bar is not taken for one
+    (region,) = _frames(ctx).contours
+    assert np.allclose(region.bbox, (200, 90, 200, 300), atol=1), region.bbox
+    assert region.area_px == pytest.approx(200 * 300, rel=0.02)
+    assert len(_frames(_merge(_glass_regions(image)), join_met_frames=False).contours) == 2
+
+
+def test_windows_whose_frames_do_not_meet_stay_two() -> None:
+    """The same frames, two windows one above the other with 10 px of wall between them."""
+    image = _wall(np.random.default_rng(12))
+    frame = tuple(c - 3 for c in WALL)
+    _window(image, (200, 40, 200, 180), 16, frame, "none")
+    _window(image, (200, 230, 200, 180), 16, frame, "none")
+    boxes = sorted(r.bbox for r in _frames(_merge(_glass_regions(image))).contours)
+    assert len(boxes) == 2, boxes
+    for box, truth in zip(boxes, [(200, 40, 200, 180), (200, 230, 200, 180)], strict=True):
+        assert np.allclose(box, truth, atol=1), boxes
 
 
 def test_frame_step_refuses_slow_shading() -> None:

@@ -23,6 +23,8 @@ the frame's edge, read from the wall inward.
 
 from __future__ import annotations
 
+from itertools import combinations
+
 import cv2
 import numpy as np
 from pydantic import Field
@@ -94,6 +96,16 @@ class FrameEdgesParams(Params):
         description="a region that shows a frame just inside this many of its sides already "
         "holds its frame (a mask that found frame and glass together): its sides move only "
         "to their own edges (null: always search outward)",
+    )
+    join_met_frames: bool = Field(
+        True,
+        description="join two grown windows whose frames overlap across one side and line "
+        "up on the others: the panes of one window, apart across a bar as dark as the wall",
+    )
+    min_aligned_share: float = Field(
+        0.9, gt=0, le=1,
+        description="... when their spans along the shared side overlap by at least this "
+        "share of the longer one",
     )
 
 
@@ -410,6 +422,57 @@ def grown_quad(quad: np.ndarray, shifts: list[float | tuple[float, float]]) -> n
     return meeting_points(lines, quad)
 
 
+def frames_meet(a: tuple[int, int, int, int], b: tuple[int, int, int, int],
+                min_aligned_share: float) -> bool:
+    """Whether two boxes overlap across one side by less than half the smaller of them, and
+    line up along it: the outer frames of two panes that share a bar."""
+    for axis in (0, 1):
+        across, along = axis, 1 - axis
+        a0, a1 = a[across], a[across] + a[across + 2]
+        b0, b1 = b[across], b[across] + b[across + 2]
+        shared = min(a1, b1) - max(a0, b0)
+        if not 0 < shared < 0.5 * min(a[across + 2], b[across + 2]):
+            continue
+        c0, c1 = a[along], a[along] + a[along + 2]
+        d0, d1 = b[along], b[along] + b[along + 2]
+        overlap = min(c1, d1) - max(c0, d0)
+        if overlap >= min_aligned_share * max(c1 - c0, d1 - d0):
+            return True
+    return False
+
+
+def join_met_frames(regions: list[Blob], grown: list[int],
+                    min_aligned_share: float) -> list[Blob]:
+    """The regions with each set of grown windows (indices `grown`) whose frames meet
+    replaced by the convex hull of the set. Frames are solid, so the frames of two windows
+    cannot overlap: when they do, the frame search of each pane crossed the bar they share
+    (a bar too close to the wall's colour for `merge_panes` to take it as one window)."""
+    groups = [[k] for k in grown]
+
+    def box(group: list[int]) -> tuple[int, int, int, int]:
+        x, y, w, h = cv2.boundingRect(np.concatenate([regions[k].points for k in group]))
+        return int(x), int(y), int(w), int(h)
+
+    changed = True
+    while changed:  # until stable: a third pane meets the two already joined
+        changed = False
+        for i, j in combinations(range(len(groups)), 2):
+            if frames_meet(box(groups[i]), box(groups[j]), min_aligned_share):
+                groups[i] += groups.pop(j)
+                changed = True
+                break
+    result: list[Blob | None] = list(regions)
+    for group in (g for g in groups if len(g) > 1):
+        first = regions[min(group)]
+        hull = cv2.convexHull(np.concatenate([regions[k].points for k in group]))
+        joined = blob_from_contour(hull)
+        joined.label, joined.extra = first.label, first.extra
+        for k in group:
+            result[k] = None
+        result[min(group)] = joined
+    return [r for r in result if r is not None]
+
+
 @register
 class FrameEdges(Stage):
     name = "frame_edges"
@@ -490,7 +553,8 @@ class FrameEdges(Stage):
     def process(self, ctx: FrameContext) -> None:
         p: FrameEdgesParams = self.params
         image = ctx.image.astype(np.float32)
-        regions = []
+        regions: list[Blob] = []
+        grown: list[int] = []
         for blob in ctx.contours:
             ragged = rectangularity(blob) < p.min_rectangularity
             if ragged:
@@ -498,6 +562,11 @@ class FrameEdges(Stage):
             if rectangularity(blob) < p.min_rectangularity and p.min_hull_fill is not None:
                 blob = filled(blob, p) or blob
             if rectangularity(blob) >= p.min_rectangularity:
-                blob = self._outer(image, blob, ragged)
+                outer = self._outer(image, blob, ragged)
+                if outer is not blob:
+                    grown.append(len(regions))
+                blob = outer
             regions.append(blob)
+        if p.join_met_frames:
+            regions = join_met_frames(regions, grown, p.min_aligned_share)
         ctx.contours = regions

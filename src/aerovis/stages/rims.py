@@ -55,6 +55,15 @@ class HoleRimsParams(Params):
     )
 
 
+def filled_outline(patch: np.ndarray) -> np.ndarray:
+    """The patch with its holes filled: specks of noise or grit inside a smooth side are
+    not its border with anything, and would count against the share it has with the hole."""
+    outlines, _ = cv2.findContours(patch, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    whole = np.zeros_like(patch)
+    cv2.drawContours(whole, outlines, -1, 1, cv2.FILLED)
+    return whole
+
+
 def rim_patches(gray: np.ndarray, region: np.ndarray, reach_px: int,
                 p: HoleRimsParams) -> np.ndarray:
     """Mask of the smooth patches around `region` (uint8 masks of one crop) that join it."""
@@ -84,7 +93,7 @@ def rim_patches(gray: np.ndarray, region: np.ndarray, reach_px: int,
         if size < p.min_patch_px:
             continue
         x0, y0, x1, y1 = max(0, x - 1), max(0, y - 1), min(width, x + w + 1), min(height, y + h + 1)
-        patch = (labels[y0:y1, x0:x1] == label).astype(np.uint8)
+        patch = filled_outline((labels[y0:y1, x0:x1] == label).astype(np.uint8))
         border = (patch - cv2.erode(patch, _CROSS)) > 0
         border |= (cv2.dilate(patch, _CROSS) - patch) > 0
         near_region = touching[y0:y1, x0:x1]
