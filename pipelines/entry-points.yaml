@@ -32,13 +32,16 @@ stages:
   # frame is not grown beyond it, and a course of bricks rougher than the wall beyond is no
   # frame. A ragged region that took bricks along its frame moves in to the frame's edge.
   # Panes of one window span the same length along the bar between them (a small window
-  # centred under a wide one lines up with it on its own side only).
+  # centred under a wide one lines up with it on its own side only). Two panes whose frames
+  # the search found overlapping across a bar (a bar as dark as the wall) are one window.
   - merge_panes: {min_area_px: 1500, trim_fraction: 0.25, min_span_share: 0.7}
   - frame_edges: {max_texture_ratio: 1.0, min_hull_fill: 0.85, max_leak_fraction: 0.15}
   # A hole's lit broken sides are about as bright as brick, so the mask stops at the dark
   # room: smooth patches around a ragged region that share much of their border with it
-  # (the sides, not a brick or the joints beyond) join it.
-  - hole_rims: {reach_fraction: 0.25, edge_fraction: 0.055, min_shared_fraction: 0.3, open_px: 5}
+  # (the sides, not a brick or the joints beyond) join it; specks inside a side do not count
+  # as its border. A spur the mask ran along a mortar joint (thinner than 5 % of the
+  # region's box) is opened away first, so the bricks beside it are not taken as sides.
+  - hole_rims: {reach_fraction: 0.25, edge_fraction: 0.055, min_shared_fraction: 0.3, open_px: 5, spur_fraction: 0.05}
   - polygon: {epsilon_fraction: 0.02, hull: false}
   - classify:
       rules:

@@ -118,6 +118,27 @@ def test_bricks_touching_a_hole_without_sides_are_not_taken() -> None:
     assert grown.area_px <= 1.08 * _area(FRONT)
 
 
+def test_a_spur_along_a_joint_is_cut_off_with_the_bricks_beside_it() -> None:
+    """A mask that ran 70 px along a mortar joint from a hole seen straight through: the
+    bricks above and below that spur share much of their border with it. Opened first, the
+    region is the hole again."""
+    rng = np.random.default_rng(9)
+    wall = _brick_wall(rng)
+    cv2.fillPoly(wall, [FRONT], (20, 22, 25))
+    image = _camera(wall, rng)
+    spur = np.array([[300, 172], [385, 172], [385, 177], [300, 177]], np.int32)
+    region = np.zeros(image.shape[:2], np.uint8)
+    cv2.fillPoly(region, [FRONT, spur], 1)
+    outline = max(cv2.findContours(region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)[0],
+                  key=cv2.contourArea)
+    fx, _, fw, _ = cv2.boundingRect(FRONT)
+    (kept,) = _run(image, [blob_from_contour(outline)], **PIPELINE_PARAMS)
+    assert kept.bbox[2] > fw + 60  # the spur stays, and what it took along
+    (cut,) = _run(image, [blob_from_contour(outline)], **PIPELINE_PARAMS, spur_fraction=0.05)
+    assert abs(cut.bbox[2] - fw) <= 4 and abs(cut.bbox[0] - fx) <= 2, cut.bbox
+    assert cut.area_px == pytest.approx(_area(FRONT), rel=0.08)
+
+
 def test_a_plain_wall_and_windows_are_left_alone() -> None:
     rng = np.random.default_rng(10)
     plain = np.full((360, 480, 3), (150, 160, 170), np.float32)

@@ -49,6 +49,16 @@ class HoleRimsParams(Params):
     min_patch_px: int = Field(
         20, ge=1, description="smaller patches (texture grains) are left out, px"
     )
+    spur_fraction: float | None = Field(
+        None, gt=0, le=0.2,
+        description="first open the region with a kernel this fraction of its box's shorter "
+        "side, to cut off a mortar joint the mask ran along, so the bricks beside it are not "
+        "taken as sides (null: never)",
+    )
+    min_spur_kept: float = Field(
+        0.9, gt=0, le=1,
+        description="... unless that keeps less than this share of the region's area",
+    )
     open_px: int = Field(
         5, ge=1, description="open the smooth pixels with this square kernel first, px, to "
         "cut narrow joins where a side's edge with a brick is faint (1: no opening)",
@@ -62,6 +72,14 @@ def filled_outline(patch: np.ndarray) -> np.ndarray:
     whole = np.zeros_like(patch)
     cv2.drawContours(whole, outlines, -1, 1, cv2.FILLED)
     return whole
+
+
+def largest_piece(mask: np.ndarray) -> np.ndarray:
+    """The largest 8-connected piece of a 0/1 mask."""
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if count <= 2:
+        return mask
+    return (labels == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))).astype(np.uint8)
 
 
 def rim_patches(gray: np.ndarray, region: np.ndarray, reach_px: int,
@@ -121,8 +139,17 @@ class HoleRims(Stage):
         crop = gray[y0:y1, x0:x1]
         region = np.zeros(crop.shape, np.uint8)
         cv2.drawContours(region, [blob.points - np.array([x0, y0])], -1, 1, cv2.FILLED)
+        cut = False
+        if p.spur_fraction is not None:
+            side = max(3, round(p.spur_fraction * min(w, h)) | 1)
+            opened = cv2.morphologyEx(region, cv2.MORPH_OPEN, cv2.getStructuringElement(
+                cv2.MORPH_ELLIPSE, (side, side)))
+            kept = np.count_nonzero(opened) / max(np.count_nonzero(region), 1)
+            # the largest piece: a spur cut off at its root leaves the region whole
+            if kept >= p.min_spur_kept and kept < 1.0:
+                region, cut = largest_piece(opened), True
         added = rim_patches(crop, region, reach, p)
-        if not added.any():
+        if not added.any() and not cut:
             return blob
         # The edges between patches and region are a pixel or two wide: close them.
         joined = cv2.morphologyEx(region | added, cv2.MORPH_CLOSE, _CROSS, iterations=2)
