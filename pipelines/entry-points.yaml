@@ -35,7 +35,7 @@ stages:
   # centred under a wide one lines up with it on its own side only). Two panes whose frames
   # the search found overlapping across a bar (a bar as dark as the wall) are one window.
   - merge_panes: {min_area_px: 1500, trim_fraction: 0.25, min_span_share: 0.7}
-  - frame_edges: {max_texture_ratio: 1.0, min_hull_fill: 0.85, max_leak_fraction: 0.15}
+  - frame_edges: {max_texture_ratio: 1.0, min_hull_fill: 0.85, max_leak_fraction: 0.15, min_bitten_frame_sides: 4}
   # A hole's lit broken sides are about as bright as brick, so the mask stops at the dark
   # room: smooth patches around a ragged region that share much of their border with it
   # (the sides, not a brick or the joints beyond) join it; specks inside a side do not count

@@ -257,6 +257,40 @@ def test_windows_whose_frames_do_not_meet_stay_two() -> None:
         assert np.allclose(box, truth, atol=1), boxes
 
 
+def _bitten_window(rng: np.random.Generator) -> np.ndarray:
+    """A window whose glass reflects the sky in its upper right corner, as light as the wall:
+    the dark mask takes the glass with a bite out of it, too ragged for a window."""
+    image = _wall(rng)
+    _window(image, (200, 90, 220, 280), 16, (214, 220, 224), "none")
+    cv2.ellipse(image, (404, 106), (110, 90), 0, 0, 360, WALL, -1)
+    image[90:106, 200:420] = (214, 220, 224)  # the frame's top and right stay whole
+    image[90:370, 404:420] = (214, 220, 224)
+    return image
+
+
+def test_glass_with_a_bite_out_of_it_is_its_window_when_a_frame_shows_all_round() -> None:
+    ctx = _merge(_glass_regions(_bitten_window(np.random.default_rng(13))))
+    (region,) = ctx.contours
+    assert rectangularity(region) < 0.95
+    (window,) = _frames(ctx, min_hull_fill=0.85, min_bitten_frame_sides=4).contours
+    assert np.allclose(window.bbox, (200, 90, 220, 280), atol=1), window.bbox
+    assert window.area_px == pytest.approx(220 * 280, rel=0.02)
+    (left,) = _frames(_merge(_glass_regions(_bitten_window(np.random.default_rng(13)))),
+                      min_hull_fill=0.85).contours
+    assert left.area_px < 0.8 * 220 * 280  # without it: the ragged glass, a hole
+
+
+def test_a_hole_fitting_its_rectangle_is_no_bitten_window() -> None:
+    """A jagged dark hole on plaster: beyond its rectangle's sides is wall, not a frame."""
+    image = _wall(np.random.default_rng(14))
+    cv2.fillPoly(image, [np.array([[220, 100], [400, 92], [420, 250], [380, 372], [214, 360],
+                                   [236, 230]])], GLASS)
+    ctx = _glass_regions(image)
+    (before,) = ctx.contours
+    (after,) = _frames(ctx, min_bitten_frame_sides=3).contours
+    assert after.bbox == before.bbox and after.area_px == before.area_px
+
+
 def test_frame_step_refuses_slow_shading() -> None:
     ramp = np.linspace(150, 190, 60, dtype=np.float32)[:, None].repeat(3, axis=1)
     assert frame_step(ramp, np.ones(60, np.float32), FrameEdgesParams(), 8) is None

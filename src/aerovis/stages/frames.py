@@ -97,6 +97,15 @@ class FrameEdgesParams(Params):
         "holds its frame (a mask that found frame and glass together): its sides move only "
         "to their own edges (null: always search outward)",
     )
+    min_bitten_frame_sides: int | None = Field(
+        None, ge=3, le=4,
+        description="a region too ragged for a window that fills `min_bitten_fill` of its "
+        "minimum-area rectangle (glass a reflection took a bite out of) is that window when a "
+        "frame shows beyond at least this many of the rectangle's sides (null: never)",
+    )
+    min_bitten_fill: float = Field(
+        0.8, gt=0, le=1, description="... the share of that rectangle the region fills"
+    )
     join_met_frames: bool = Field(
         True,
         description="join two grown windows whose frames overlap across one side and line "
@@ -493,9 +502,11 @@ class FrameEdges(Stage):
                  for start, end, outward in sides]
         return sum(step is not None for step in consistent(inner)) >= p.min_inner_frame_sides
 
-    def _outer(self, image: np.ndarray, blob: Blob, ragged: bool = False) -> Blob:
+    def _outer(self, image: np.ndarray, blob: Blob, ragged: bool = False,
+               min_frame_sides: int = 0) -> Blob | None:
         """The region grown to its frame's outer edge; `ragged`: its outline was not
-        rectangular before it was trimmed or filled (a mask that leaked onto the wall)."""
+        rectangular before it was trimmed or filled (a mask that leaked onto the wall).
+        None when a frame shows beyond fewer than `min_frame_sides` sides."""
         p: FrameEdgesParams = self.params
         quad = quad_of(blob)
         centre = quad.mean(axis=0)
@@ -521,6 +532,8 @@ class FrameEdges(Stage):
             steps.append(None if step is None else float(offsets[0]) + step)
         steps = consistent(steps)
         found = [step for step in steps if step is not None]
+        if len(found) < min_frame_sides:
+            return None
         shifts: list[float | tuple[float, float]] = []
         for (start, end, outward, profile), step in zip(sides, steps, strict=True):
             if step is None and found:
@@ -550,6 +563,20 @@ class FrameEdges(Stage):
         grown.label, grown.extra = blob.label, blob.extra
         return grown
 
+    def _bitten(self, image: np.ndarray, blob: Blob) -> Blob | None:
+        """A ragged region as the window whose glass it is part of: its minimum-area
+        rectangle grown to a frame found beyond `min_bitten_frame_sides` of its sides, or
+        None. A hole's rectangle has wall beyond its sides, not a frame's flat run and step."""
+        p: FrameEdgesParams = self.params
+        if p.min_bitten_frame_sides is None:
+            return None
+        box = cv2.boxPoints(cv2.minAreaRect(blob.points)).astype(np.float32)
+        rectangle = blob_from_contour(box.reshape(-1, 1, 2))
+        if blob.area_px < p.min_bitten_fill * rectangle.area_px:
+            return None
+        rectangle.label, rectangle.extra = blob.label, blob.extra
+        return self._outer(image, rectangle, min_frame_sides=p.min_bitten_frame_sides)
+
     def process(self, ctx: FrameContext) -> None:
         p: FrameEdgesParams = self.params
         image = ctx.image.astype(np.float32)
@@ -563,8 +590,10 @@ class FrameEdges(Stage):
                 blob = filled(blob, p) or blob
             if rectangularity(blob) >= p.min_rectangularity:
                 outer = self._outer(image, blob, ragged)
-                if outer is not blob:
-                    grown.append(len(regions))
+            else:
+                outer = self._bitten(image, blob)
+            if outer is not None and outer is not blob:
+                grown.append(len(regions))
                 blob = outer
             regions.append(blob)
         if p.join_met_frames:
