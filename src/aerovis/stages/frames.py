@@ -324,8 +324,10 @@ def edge_offset(across: np.ndarray, min_contrast: float) -> float:
     return 0.0 if found is None else found
 
 
-def edge_crossing(across: np.ndarray, min_contrast: float) -> float | None:
-    """`edge_offset`, or None where there is no contrast or no crossing."""
+def edge_crossing(across: np.ndarray, min_contrast: float,
+                  offsets: np.ndarray = _ACROSS) -> float | None:
+    """`edge_offset`, or None where there is no contrast or no crossing (`offsets`: where
+    the profile was read)."""
     inside, outside = across[:2].mean(axis=0), across[-2:].mean(axis=0)
     contrast = float(np.linalg.norm(outside - inside))
     if contrast < min_contrast:
@@ -334,12 +336,12 @@ def edge_crossing(across: np.ndarray, min_contrast: float) -> float | None:
     for i in range(1, len(share)):
         if share[i - 1] < 0.5 <= share[i]:
             fraction = (0.5 - share[i - 1]) / (share[i] - share[i - 1])
-            return float(_ACROSS[i - 1] + fraction * (_ACROSS[i] - _ACROSS[i - 1]))
+            return float(offsets[i - 1] + fraction * (offsets[i] - offsets[i - 1]))
     return None
 
 
 def edge_line(image: np.ndarray, start: np.ndarray, end: np.ndarray, outward: np.ndarray,
-              min_contrast: float) -> tuple[float, float]:
+              min_contrast: float, across: np.ndarray = _ACROSS) -> tuple[float, float]:
     """The region's own edge along a side as outward offsets at its start and its end: the
     edge is found in each of _EDGE_SEGMENTS stretches of the side and a line fitted through
     them, so a side a mask left square to the picture takes the slope of the picture's edge
@@ -352,7 +354,8 @@ def edge_line(image: np.ndarray, start: np.ndarray, end: np.ndarray, outward: np
         a, b = start + t0 * (end - start), start + t1 * (end - start)
         # side_profile reads the middle 70 % of what it is given: widen to cover t0..t1.
         a, b = a - 0.22 * (b - a), b + 0.22 * (b - a)
-        found = edge_crossing(side_profile(image, a, b, outward, _ACROSS)[0], min_contrast)
+        found = edge_crossing(side_profile(image, a, b, outward, across)[0], min_contrast,
+                              across)
         if found is not None:
             places.append((t0 + t1) / 2)
             offsets.append(found)
@@ -523,6 +526,7 @@ class FrameEdges(Stage):
                 outward = -outward
             directions.append((start, end, outward))
         holds = self._holds_frame(image, directions, offsets)
+        far = int(np.ceil(p.max_frame_fraction / 2 * shorter))
         inner_reach = int(np.ceil((p.max_leak_fraction or 0.0) * shorter))
         sides, steps = [], []
         for start, end, outward in directions:
@@ -549,8 +553,11 @@ class FrameEdges(Stage):
                 inside = (inner_edge(image, start, end, outward, inner_reach, p)
                           if ragged and p.max_leak_fraction is not None else None)
                 if inside is None:
+                    # A region that holds its frame may hold it in notches (a mask at the
+                    # frame's edge): its edge is then read out to the frame's width.
+                    across = np.arange(-3, 4 + holds * far, dtype=np.float32)
                     shifts.append(edge_line(image, start, end, outward,
-                                            p.min_contrast_levels))
+                                            p.min_contrast_levels, across))
                     continue
                 moved_start, moved_end = start + inside * outward, end + inside * outward
                 near = edge_line(image, moved_start, moved_end, outward, p.min_contrast_levels)
