@@ -14,7 +14,7 @@ import pytest
 from aerovis.frame import Frame
 from aerovis.stages.base import FrameContext, StageSetup
 from aerovis.stages.classify import rectangularity
-from aerovis.stages.contours import Contours, ContoursParams
+from aerovis.stages.contours import Contours, ContoursParams, blob_from_contour
 from aerovis.stages.filters import Gray, GrayParams
 from aerovis.stages.frames import FrameEdges, FrameEdgesParams, frame_step
 from aerovis.stages.intensity import IntensityMask, IntensityMaskParams
@@ -217,6 +217,24 @@ def test_a_region_that_holds_its_frame_keeps_its_size() -> None:
     image = _wall(np.random.default_rng(5))
     _window(image, (200, 90, 240, 300), 18, (40, 40, 44), "cross", 10)
     (region,) = _frames(_glass_regions(image)).contours
+    assert np.allclose(region.bbox, (200, 90, 240, 300), atol=1), region.bbox
+    assert region.area_px == pytest.approx(240 * 300, rel=0.01)
+
+
+def test_a_region_holding_its_frame_in_notches_reaches_the_frames_edge() -> None:
+    """The mask took a dark frame with glass, but lost the top band of the frame's left
+    third (8 px): the top side is straight at the frame's edge, not tilted across (a tilt
+    is what the wall's yaw is read from)."""
+    image = _wall(np.random.default_rng(15))
+    _window(image, (200, 90, 240, 300), 18, (40, 40, 44), "none")
+    picture = np.clip(image + 0.5, 0, 255).astype(np.uint8)
+    ctx = FrameContext(frame=Frame("test", 0, None, picture), image=picture)
+    outline = np.array([[200, 98], [280, 98], [284, 94], [330, 94], [332, 90], [439, 90],
+                        [439, 389], [200, 389]], np.int32)
+    ctx.contours = [blob_from_contour(outline.reshape(-1, 1, 2))]
+    (region,) = _frames(ctx).contours
+    top_corners = sorted(region.points.reshape(-1, 2).tolist(), key=lambda pt: pt[1])[:2]
+    assert all(abs(y - 89.5) <= 1 for _, y in top_corners), top_corners
     assert np.allclose(region.bbox, (200, 90, 240, 300), atol=1), region.bbox
     assert region.area_px == pytest.approx(240 * 300, rel=0.01)
 

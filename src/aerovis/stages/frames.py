@@ -531,7 +531,7 @@ class FrameEdges(Stage):
         sides, steps = [], []
         for start, end, outward in directions:
             profile, texture = side_profile(image, start, end, outward, offsets)
-            sides.append((start, end, outward, profile))
+            sides.append((start, end, outward, profile, texture))
             step = None if holds else frame_step(profile, texture, p, _WALL_PX)
             steps.append(None if step is None else float(offsets[0]) + step)
         steps = consistent(steps)
@@ -539,7 +539,7 @@ class FrameEdges(Stage):
         if len(found) < min_frame_sides:
             return None
         shifts: list[float | tuple[float, float]] = []
-        for (start, end, outward, profile), step in zip(sides, steps, strict=True):
+        for (start, end, outward, profile, texture), step in zip(sides, steps, strict=True):
             if step is None and found:
                 # The other sides show the frame's width: look for a fainter edge near it
                 # (a frame shaded to within a few levels of the wall on this side).
@@ -554,8 +554,10 @@ class FrameEdges(Stage):
                           if ragged and p.max_leak_fraction is not None else None)
                 if inside is None:
                     # A region that holds its frame may hold it in notches (a mask at the
-                    # frame's edge): its edge is then read out to the frame's width.
-                    across = np.arange(-3, 4 + holds * far, dtype=np.float32)
+                    # frame's edge): on a smooth wall its edge is then read out to half the
+                    # frame search (on brick, that would reach the next course's joint).
+                    smooth = float(np.median(texture[-_WALL_PX:])) <= p.min_contrast_levels
+                    across = np.arange(-3, 4 + holds * smooth * far, dtype=np.float32)
                     shifts.append(edge_line(image, start, end, outward,
                                             p.min_contrast_levels, across))
                     continue
