@@ -34,6 +34,10 @@ stages:
   # Panes of one window span the same length along the bar between them (a small window
   # centred under a wide one lines up with it on its own side only). Two panes whose frames
   # the search found overlapping across a bar (a bar as dark as the wall) are one window.
+  # Glass a reflection took a bite out of (too ragged for a window) is its window when a
+  # frame shows beyond all four sides of its rectangle. A region that holds its frame in
+  # notches reads its edge farther out on a smooth wall, so its sides stay straight (the
+  # wall's yaw is read from them).
   - merge_panes: {min_area_px: 1500, trim_fraction: 0.25, min_span_share: 0.7}
   - frame_edges: {max_texture_ratio: 1.0, min_hull_fill: 0.85, max_leak_fraction: 0.15, min_bitten_frame_sides: 4}
   # A hole's lit broken sides are about as bright as brick, so the mask stops at the dark
