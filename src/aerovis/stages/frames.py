@@ -18,7 +18,12 @@ of its sides already holds its frame (a colour mask took frame and glass togethe
 not grown: beyond it is wall, whose courses of bricks would pass for a frame. With
 `max_leak_fraction`, a ragged region whose mask took bricks or joints along a smooth frame
 (a colour cast makes joints and some bricks off the wall's colour) has its sides moved in to
-the frame's edge, read from the wall inward.
+the frame's edge, read from the wall inward. A region that holds its frame but lost notches
+of its edge reads that edge farther out where the wall is smooth, so a side stays straight.
+With `min_bitten_frame_sides`, glass a reflection took a bite out of (too ragged to search)
+is taken as its minimum-area rectangle when a frame shows beyond enough of its sides. With
+`join_met_frames`, two grown windows whose frames overlap across a side are one window: the
+search from each pane crossed the bar they share, which was too like the wall to merge.
 """
 
 from __future__ import annotations

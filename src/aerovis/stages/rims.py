@@ -9,8 +9,9 @@ ragged region into patches bounded by edges (a step between neighbours of more t
 `edge_fraction` of the contrast between wall and region) and add each patch that lies within
 reach of the region, is not part of the wall that runs beyond that reach (plaster, the grid
 of joints), and shares a good part of its border with the region (a brick touching the hole
-shares a little, a side strip wrapped around the room shares much of it). Rectangular
-regions (windows) are left alone.
+shares a little, a side strip wrapped around the room shares much of it; specks inside a
+patch are not its border). With `spur_fraction`, a spur the mask ran along a mortar joint is
+opened off the region first. Rectangular regions (windows) are left alone.
 """
 
 from __future__ import annotations
