@@ -531,7 +531,7 @@ class FrameEdges(Stage):
                 outward = -outward
             directions.append((start, end, outward))
         holds = self._holds_frame(image, directions, offsets)
-        far = int(np.ceil(p.max_frame_fraction / 2 * shorter))
+        notch_reach = int(np.ceil(p.max_frame_fraction / 2 * shorter))
         inner_reach = int(np.ceil((p.max_leak_fraction or 0.0) * shorter))
         sides, steps = [], []
         for start, end, outward in directions:
@@ -562,7 +562,8 @@ class FrameEdges(Stage):
                     # frame's edge): on a smooth wall its edge is then read out to half the
                     # frame search (on brick, that would reach the next course's joint).
                     smooth = float(np.median(texture[-_WALL_PX:])) <= p.min_contrast_levels
-                    across = np.arange(-3, 4 + holds * smooth * far, dtype=np.float32)
+                    beyond = notch_reach if holds and smooth else 0
+                    across = np.arange(-3, 4 + beyond, dtype=np.float32)
                     shifts.append(edge_line(image, start, end, outward,
                                             p.min_contrast_levels, across))
                     continue

@@ -146,7 +146,7 @@ class HoleRims(Stage):
             opened = cv2.morphologyEx(region, cv2.MORPH_OPEN, cv2.getStructuringElement(
                 cv2.MORPH_ELLIPSE, (side, side)))
             kept = np.count_nonzero(opened) / max(np.count_nonzero(region), 1)
-            # the largest piece: a spur cut off at its root leaves the region whole
+            # The opening may leave a spur's thicker end as a piece of its own.
             if kept >= p.min_spur_kept and kept < 1.0:
                 region, cut = largest_piece(opened), True
         added = rim_patches(crop, region, reach, p)
