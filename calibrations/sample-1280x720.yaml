@@ -3,15 +3,15 @@ kind: aerovis-calibration
 image_size:
 - 1280
 - 720
-fx_px: 900.4714748144545
-fy_px: 900.4714748144545
+fx_px: 900.4645032101674
+fy_px: 900.4645032101674
 cx_px: null
 cy_px: null
 dist_coeffs: null
 camera: sample
 source:
   method: reference-object
-  area_px: 178386.8
+  area_px: 178384.0
   area_m2: 0.22
   distance_m: 1.0
   image: samples/facades/calibration-type1-1m.jpg

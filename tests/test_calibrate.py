@@ -34,7 +34,9 @@ def test_shipped_sample_calibration_is_what_calibrate_writes(cli, tmp_path) -> N
     assert cli("calibrate", REFERENCE, "--area", "0.22", "--dist", "1", "--camera", "sample",
                "--out", out).code == 0
     shipped = load_calibration(SAMPLES.parent / "calibrations" / "sample-1280x720.yaml")
-    assert load_calibration(out).fx_px == pytest.approx(shipped.fx_px, rel=1e-9)
+    # Within a millionth: the same code on the same picture, though on another CPU a float
+    # path may round differently; a change to the stages moves it by more (8e-6 last).
+    assert load_calibration(out).fx_px == pytest.approx(shipped.fx_px, rel=1e-6)
 
 
 def _two_windows(tmp_path: Path) -> Path:
