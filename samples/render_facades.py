@@ -484,9 +484,10 @@ def brick_albedo(rng: np.random.Generator, u: np.ndarray, v: np.ndarray) -> np.n
     col = np.floor(t)
     fu = (t - col) * np.float32(pitch)
     index = np.mod(row.astype(np.int32), rows) * cols + np.mod(col.astype(np.int32), cols)
-    img = table[index]
-    joint = (fu > BRICK_W) | (fv > BRICK_H)
-    img[joint] = MORTAR
+    # Mortar is the table's last entry: one gather paints bricks and joints alike.
+    table = np.vstack([table, np.float32(MORTAR)[None]])
+    index[(fu > BRICK_W) | (fv > BRICK_H)] = rows * cols
+    img = np.take(table, index, axis=0)
     img[(fv > BRICK_H) & (fv < BRICK_H + MORTAR_SHADOW_M)] *= 0.72
     return img
 

@@ -213,11 +213,16 @@ def _pillar_alpha(pillar: Pillar, frame: int, shake: tuple[float, float]) -> np.
 def _draw_pillar(img: np.ndarray, alpha: np.ndarray, pillar: Pillar,
                  rng: np.random.Generator) -> None:
     ys = np.linspace(0.9, 1.1, HEIGHT, dtype=np.float32)[:, None, None]
-    colour = np.float32(render.hsv_to_bgr(pillar.hsv)) * ys
     grain = 1.0 + 0.04 * render.value_noise(rng, (HEIGHT, WIDTH // 4), 20, octaves=2)
-    colour = colour * cv2.resize(grain, (WIDTH, HEIGHT))[..., None]
-    a = alpha[..., None]
-    img[:] = np.clip(img * (1.0 - a) + colour * a + 0.5, 0, 255).astype(np.uint8)
+    columns = np.flatnonzero(alpha.any(axis=0))
+    if columns.size == 0:
+        return
+    # Blend only the columns the pillar covers: elsewhere the blend gives back img exactly.
+    cols = slice(int(columns[0]), int(columns[-1]) + 1)
+    colour = np.float32(render.hsv_to_bgr(pillar.hsv)) * ys
+    colour = colour * cv2.resize(grain, (WIDTH, HEIGHT))[:, cols, None]
+    a = alpha[:, cols, None]
+    img[:, cols] = np.clip(img[:, cols] * (1.0 - a) + colour * a + 0.5, 0, 255).astype(np.uint8)
 
 
 def _draw_mover(img: np.ndarray, p: render.Projection, roi: tuple[int, int, int, int],
