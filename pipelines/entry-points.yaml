@@ -36,9 +36,13 @@ stages:
   # the search found overlapping across a bar (a bar as dark as the wall) are one window.
   # Glass a reflection took a bite out of (too ragged for a window) is its window when a
   # frame shows beyond all four sides of its rectangle. A region that holds its frame in
-  # notches reads its edge farther out on a smooth wall, so its sides stay straight (the
-  # wall's yaw is read from them).
-  - merge_panes: {min_area_px: 1500, trim_fraction: 0.25, min_span_share: 0.7}
+  # notches (some down to the glass) reads its edge farther out on a smooth wall, to the
+  # frame's last step, so its sides stay straight (the wall's yaw is read from them); a side
+  # of it takes a frame of the same width and colour found beyond it. A strip of wall between
+  # two windows has the colour of the wall beside them in its own rows (3 levels), however
+  # the light falls across the wall: no bar. Panes merged with part of their frame are
+  # their rectangle.
+  - merge_panes: {min_area_px: 1500, trim_fraction: 0.25, min_span_share: 0.7, min_side_contrast_levels: 3}
   - frame_edges: {max_texture_ratio: 1.0, min_hull_fill: 0.85, max_leak_fraction: 0.15, min_bitten_frame_sides: 4}
   # A hole's lit broken sides are about as bright as brick, so the mask stops at the dark
   # room: smooth patches around a ragged region that share much of their border with it

@@ -16,7 +16,7 @@ from aerovis.stages.base import FrameContext, StageSetup
 from aerovis.stages.classify import rectangularity
 from aerovis.stages.contours import Contours, ContoursParams, blob_from_contour
 from aerovis.stages.filters import Gray, GrayParams
-from aerovis.stages.frames import FrameEdges, FrameEdgesParams, frame_step
+from aerovis.stages.frames import FrameEdges, FrameEdgesParams, consistent, frame_step
 from aerovis.stages.intensity import IntensityMask, IntensityMaskParams
 from aerovis.stages.panes import MergePanes, MergePanesParams
 
@@ -408,6 +408,7 @@ BAD_PARAMS = [
     ("intensity_mask: {dark: {weak_factor: 0.9, local: {ring_px: 0}}}", "ring_px"),
     ("merge_panes: {min_area_px: -1}", "min_area_px"),
     ("merge_panes: {min_span_share: 1.5}", "min_span_share"),
+    ("merge_panes: {min_side_contrast_levels: -1}", "min_side_contrast_levels"),
     ("metric_area: {min_side_m: 0, optional: true}", "min_side_m: must be > 0.0"),
     ("gray: {channel: value}", "channel"),
 ]
@@ -552,3 +553,123 @@ def test_a_region_that_leaked_onto_bricks_ends_at_its_frame(
     else:
         assert np.allclose(region.bbox, (200, 104, 160, 220), atol=2), region.bbox
         assert region.area_px == pytest.approx(160 * 220, rel=0.03)
+
+
+# --- light that changes across the wall, frames the mask took only in part -------------------
+
+def _sunlit_band(rng: np.random.Generator) -> np.ndarray:
+    """A plain wall with a soft band of sunlight across its middle rows (14 levels brighter
+    at y = 240, fading over about 80 px either way)."""
+    image = _wall(rng)
+    rows = np.arange(480, dtype=np.float32)
+    image += (14.0 * np.exp(-((rows - 240.0) ** 2) / (2 * 80.0**2)))[:, None, None]
+    return image
+
+
+def test_two_windows_in_a_band_of_sunlight_stay_two() -> None:
+    """Two dark-framed windows 30 px apart inside the band: the strip between them is the
+    wall in its own rows, but brighter than the ring all around the pair (whose rows reach
+    out of the band) by more than a bar's contrast."""
+    image = _sunlit_band(np.random.default_rng(21))
+    _window(image, (100, 140, 150, 200), 14, (40, 40, 44), "none")
+    _window(image, (280, 120, 200, 240), 14, (40, 40, 44), "none")
+    # The premise: the ring alone takes the strip for a bar.
+    assert len(_merge(_glass_regions(image)).contours) == 1
+    ctx = _glass_regions(image)
+    MergePanes(MergePanesParams(min_side_contrast_levels=3), SETUP).process(ctx)
+    boxes = sorted(r.bbox for r in ctx.contours)
+    assert np.allclose(boxes, [(100, 140, 150, 200), (280, 120, 200, 240)], atol=1), boxes
+
+
+def test_the_bar_of_a_window_in_a_band_of_sunlight_still_merges() -> None:
+    """The side check leaves a real bar alone: lighter than the wall in its own rows too."""
+    image = _sunlit_band(np.random.default_rng(22))
+    _window(image, (200, 100, 240, 300), 16, (214, 220, 224), "mullion", 10)
+    ctx = _glass_regions(image)
+    assert len(ctx.contours) == 2
+    MergePanes(MergePanesParams(min_side_contrast_levels=3), SETUP).process(ctx)
+    (merged,) = ctx.contours
+    assert np.allclose(merged.bbox, (216, 116, 208, 268), atol=1), merged.bbox
+
+
+def _half_framed(rng: np.random.Generator) -> tuple[np.ndarray, FrameContext]:
+    """A four-pane window in a grey frame whose lower part the mask took with its glass (the
+    shaded lower half, as dark as a threshold), and only the glass of the upper panes."""
+    image = _wall(rng)
+    _window(image, (200, 90, 160, 220), 18, (150, 154, 158), "cross", 8)
+    picture = np.clip(image + 0.5, 0, 255).astype(np.uint8)
+    ctx = FrameContext(frame=Frame("test", 0, None, picture), image=picture)
+    lower = np.array([[200, 185], [359, 185], [359, 309], [200, 309]], np.int32)
+    left = np.array([[218, 108], [275, 108], [275, 176], [218, 176]], np.int32)
+    right = np.array([[284, 108], [341, 108], [341, 176], [284, 176]], np.int32)
+    ctx.contours = [blob_from_contour(p.reshape(-1, 1, 2)) for p in (lower, left, right)]
+    return image, ctx
+
+
+def test_panes_merged_with_part_of_their_frame_are_the_whole_window() -> None:
+    """The merged panes' hull cuts the frame's upper corners; their rectangle holds the
+    frame on three sides, and the frame beyond the fourth (of the same width and colour)
+    is found there: one window the size of its frame."""
+    _, ctx = _half_framed(np.random.default_rng(23))
+    _merge(ctx)
+    (merged,) = ctx.contours
+    assert rectangularity(merged) > 0.99  # the rectangle, not the hull
+    (window,) = _frames(ctx).contours
+    assert np.allclose(window.bbox, (200, 90, 160, 220), atol=1), window.bbox
+    assert window.area_px == pytest.approx(160 * 220, rel=0.02)
+
+
+def test_a_frame_beyond_a_side_must_match_the_frame_held_elsewhere() -> None:
+    """The same region, but above it a wall-coloured band and then a darker course: no
+    frame of the others' colour beyond the top, so the top stays at the glass."""
+    image, _ = _half_framed(np.random.default_rng(24))
+    image[90:108, 218:342] = WALL  # the upper frame painted out
+    image[72:90, 200:360] = (90, 96, 104)  # a dark band the width of a frame beyond it
+    picture = np.clip(image + 0.5, 0, 255).astype(np.uint8)
+    _, ctx = _half_framed(np.random.default_rng(24))
+    ctx.frame, ctx.image = Frame("test", 0, None, picture), picture
+    (window,) = _frames(_merge(ctx)).contours
+    assert abs(window.bbox[1] - 108) <= 1, window.bbox
+
+
+def test_a_notch_down_to_the_glass_still_reads_the_frames_outer_edge() -> None:
+    """A region holding its light frame (lighter than the wall, as a bright mask takes it)
+    lost the outer 6 px of the frame's bottom, and along its left third all of it, down to
+    the glass: there the first edge is glass to frame, the last frame to wall. The bottom
+    side is straight at the frame's outer edge, not tilted across (a tilt is what the
+    wall's yaw is read from)."""
+    image = _wall(np.random.default_rng(25))
+    _window(image, (200, 90, 240, 300), 18, (214, 220, 224), "none")
+    picture = np.clip(image + 0.5, 0, 255).astype(np.uint8)
+    ctx = FrameContext(frame=Frame("test", 0, None, picture), image=picture)
+    outline = np.array([[200, 90], [439, 90], [439, 383], [290, 383], [284, 371],
+                        [200, 371]], np.int32)
+    ctx.contours = [blob_from_contour(outline.reshape(-1, 1, 2))]
+    (region,) = _frames(ctx).contours
+    bottom = sorted(region.points.reshape(-1, 2).tolist(), key=lambda pt: -pt[1])[:2]
+    assert all(abs(y - 389.5) <= 1 for _, y in bottom), bottom
+    assert region.area_px == pytest.approx(240 * 300, rel=0.01)
+
+
+def test_a_strip_of_wall_up_to_the_next_window_is_no_missing_frame() -> None:
+    """A region holding its light frame, 24 px of wall above another window's dark frame:
+    beyond its bottom a flat run as wide as its frame steps to a dark colour, but the run
+    is the wall's colour just outside its other sides, not its frame's."""
+    image = _wall(np.random.default_rng(26))
+    _window(image, (200, 40, 200, 180), 18, (214, 220, 224), "none")
+    _window(image, (200, 244, 200, 180), 18, (40, 40, 44), "none")
+    picture = np.clip(image + 0.5, 0, 255).astype(np.uint8)
+    ctx = FrameContext(frame=Frame("test", 0, None, picture), image=picture)
+    outline = np.array([[200, 40], [399, 40], [399, 219], [200, 219]], np.int32)
+    ctx.contours = [blob_from_contour(outline.reshape(-1, 1, 2))]
+    (region,) = _frames(ctx).contours
+    assert np.allclose(region.bbox, (200, 40, 200, 180), atol=1), region.bbox
+
+
+def test_two_steps_that_disagree_are_no_frame() -> None:
+    """Steps on two sides a factor of ten apart (a hole's lit side 50 px beyond a window, a
+    JPEG block 4 px beyond another side): neither is kept, as a lone step is not; steps
+    that agree are kept and an outlier among them dropped."""
+    assert consistent([51.5, None, None, 4.5]) == [None] * 4
+    assert consistent([14.0, 15.0, None, 40.0]) == [14.0, 15.0, None, None]
+    assert consistent([None, 12.0, None, None]) == [None] * 4

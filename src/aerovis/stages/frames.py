@@ -15,11 +15,15 @@ slope. Regions a little short of rectangular are first opened to cut off what le
 them, a dark brick touching a dark frame; with `min_hull_fill`, glass that took only part of
 its frame is filled to its hull's rectangle. A region that shows a frame just inside three
 of its sides already holds its frame (a colour mask took frame and glass together) and is
-not grown: beyond it is wall, whose courses of bricks would pass for a frame. With
+not grown: beyond it is wall, whose courses of bricks would pass for a frame; but a side
+takes a frame found beyond it that is as wide as the one inside the others and nearer its
+colour than the wall's just outside them (the mask took the shaded lower half of a frame,
+not the upper). With
 `max_leak_fraction`, a ragged region whose mask took bricks or joints along a smooth frame
 (a colour cast makes joints and some bricks off the wall's colour) has its sides moved in to
 the frame's edge, read from the wall inward. A region that holds its frame but lost notches
-of its edge reads that edge farther out where the wall is smooth, so a side stays straight.
+of its edge reads that edge farther out where the wall is smooth, as the frame's last step
+to the wall (a notch may reach the glass), so a side stays straight.
 With `min_bitten_frame_sides`, glass a reflection took a bite out of (too ragged to search)
 is taken as its minimum-area rectangle when a frame shows beyond enough of its sides. With
 `join_met_frames`, two grown windows whose frames overlap across a side are one window: the
@@ -294,6 +298,11 @@ def frame_step(profile: np.ndarray, texture: np.ndarray, p: FrameEdgesParams,
     return e - 1 + float(np.clip(fraction, 0.0, 1.0))
 
 
+def run_colour(profile: np.ndarray, step: float) -> np.ndarray:
+    """The colour of the frame's run in a profile whose frame ends at index `step`."""
+    return np.median(profile[1:max(2, int(step) - _EDGE_PX)], axis=0)
+
+
 def faint_step(profile: np.ndarray, expected: float, min_contrast: float) -> float | None:
     """Where a profile crosses halfway from its colour next to the glass to the wall's, if
     that happens within 40 % of the `expected` index and the two differ by `min_contrast`."""
@@ -319,7 +328,9 @@ def consistent(steps: list[float | None]) -> list[float | None]:
     if len(found) < 2:
         return [None] * len(steps)
     middle = float(np.median(found))
-    return [s if s is not None and middle / 2 <= s <= 2 * middle else None for s in steps]
+    kept = [s if s is not None and middle / 2 <= s <= 2 * middle else None for s in steps]
+    # Two steps that disagree leave one: as lone as if it had been found alone.
+    return kept if sum(s is not None for s in kept) >= 2 else [None] * len(steps)
 
 
 def edge_offset(across: np.ndarray, min_contrast: float) -> float:
@@ -345,13 +356,48 @@ def edge_crossing(across: np.ndarray, min_contrast: float,
     return None
 
 
+def outer_crossing(across: np.ndarray, min_contrast: float, offsets: np.ndarray,
+                   frame: np.ndarray, wall: np.ndarray) -> float | None:
+    """Where a profile steps from the `frame` colour to the `wall`'s for the last time, read
+    from the outside inward: halfway across the outermost change within a few pixels of
+    at least half the frame's contrast with the wall, as an offset; None without one, or
+    when what ends there is nearer the wall's colour than the frame's. Where a region
+    holding its frame lost a notch of it, the profile runs from glass through what is left
+    of the frame to the wall, and the frame's outer edge is the last step, not the first
+    (a wall's slow shading is no step)."""
+    w = _EDGE_PX + 1
+    least = max(min_contrast, 0.5 * float(np.linalg.norm(frame - wall)))
+    jumps = np.array([float(np.linalg.norm(across[i + w] - across[i - w]))
+                      for i in range(w, len(across) - w)])
+    steep = np.flatnonzero(jumps >= least)
+    if steep.size == 0:
+        return None
+    # The steepest place of the outermost step (which starts at steep[-1]'s foot).
+    last = int(steep[-1])
+    near = np.arange(max(0, last - 2 * w), last + 1)
+    c = w + int(near[np.argmax(jumps[near])])
+    before, after = across[c - w], across[c + w]
+    if float(np.linalg.norm(before - frame)) >= float(np.linalg.norm(before - wall)):
+        return None  # what ends there is wall (a darker course beyond it), not the frame
+    jump = after - before
+    share = (across - before) @ jump / max(float(jump @ jump), 1e-6)
+    for i in range(c - w + 1, c + w + 1):
+        if share[i - 1] < 0.5 <= share[i]:
+            fraction = (0.5 - share[i - 1]) / (share[i] - share[i - 1])
+            return float(offsets[i - 1] + fraction * (offsets[i] - offsets[i - 1]))
+    return None
+
+
 def edge_line(image: np.ndarray, start: np.ndarray, end: np.ndarray, outward: np.ndarray,
-              min_contrast: float, across: np.ndarray = _ACROSS) -> tuple[float, float]:
+              min_contrast: float, across: np.ndarray = _ACROSS,
+              frame: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[float, float]:
     """The region's own edge along a side as outward offsets at its start and its end: the
     edge is found in each of _EDGE_SEGMENTS stretches of the side and a line fitted through
     them, so a side a mask left square to the picture takes the slope of the picture's edge
     (a turned wall's window is a trapezoid, and its wall's yaw is read from that slope).
-    With fewer stretches found, or a fit that strays, one offset for the whole side."""
+    With fewer stretches found, or a fit that strays, one offset for the whole side.
+    With the colours of a `frame` the region holds and of the wall, each stretch's edge is
+    that frame's outer edge, its last step of colour (`outer_crossing`)."""
     whole = edge_offset(side_profile(image, start, end, outward, _ACROSS)[0], min_contrast)
     places, offsets = [], []
     for k in range(_EDGE_SEGMENTS):
@@ -359,8 +405,9 @@ def edge_line(image: np.ndarray, start: np.ndarray, end: np.ndarray, outward: np
         a, b = start + t0 * (end - start), start + t1 * (end - start)
         # side_profile reads the middle 70 % of what it is given: widen to cover t0..t1.
         a, b = a - 0.22 * (b - a), b + 0.22 * (b - a)
-        found = edge_crossing(side_profile(image, a, b, outward, across)[0], min_contrast,
-                              across)
+        profile = side_profile(image, a, b, outward, across)[0]
+        found = (edge_crossing(profile, min_contrast, across) if frame is None
+                 else outer_crossing(profile, min_contrast, across, *frame))
         if found is not None:
             places.append((t0 + t1) / 2)
             offsets.append(found)
@@ -498,17 +545,44 @@ class FrameEdges(Stage):
     reads = ("contours", "image")
     writes = ("contours",)
 
-    def _holds_frame(self, image: np.ndarray, sides: list[tuple[np.ndarray, np.ndarray,
-                                                                   np.ndarray]],
-                     offsets: np.ndarray) -> bool:
-        """Whether a frame shows just inside enough of the region's sides (a flat run from
-        the edge inward, then the glass): the region already reaches its outer frame."""
+    def _inner_frames(self, image: np.ndarray, sides: list[tuple[np.ndarray, np.ndarray,
+                                                                    np.ndarray]],
+                      offsets: np.ndarray) -> tuple[float, np.ndarray, list[bool]] | None:
+        """The width and colour of the frame just inside the region's sides (a flat run from
+        the edge inward, then the glass) and which sides show it, or None when it shows
+        inside fewer than `min_inner_frame_sides` of them: a region that has them reaches
+        its outer frame."""
         p: FrameEdgesParams = self.params
         if p.min_inner_frame_sides is None:
-            return False
-        inner = [frame_step(*side_profile(image, start, end, -outward, offsets), p, _WALL_PX)
-                 for start, end, outward in sides]
-        return sum(step is not None for step in consistent(inner)) >= p.min_inner_frame_sides
+            return None
+        profiles = [side_profile(image, start, end, -outward, offsets)
+                    for start, end, outward in sides]
+        inner = consistent([frame_step(profile, texture, p, _WALL_PX)
+                            for profile, texture in profiles])
+        found = [(step, profile) for step, (profile, _) in zip(inner, profiles, strict=True)
+                 if step is not None]
+        if len(found) < p.min_inner_frame_sides:
+            return None
+        colour = np.median([run_colour(profile, step) for step, profile in found], axis=0)
+        width = float(offsets[0]) + float(np.median([s for s, _ in found]))
+        return width, colour, [step is not None for step in inner]
+
+    def _missing_side(self, profile: np.ndarray, texture: np.ndarray, frame: np.ndarray,
+                      width: float, wall: np.ndarray, start: float) -> float | None:
+        """A side of a region that holds its frame on its other sides where the frame lies
+        beyond it instead (the mask took the frame of the darker lower panes but not of the
+        upper ones): the frame's edge when a frame about as wide as the others (not what is
+        left of a frame the region holds most of) shows beyond this side, nearer their
+        `frame` colour than the `wall`'s just outside them (not a strip of wall up to the
+        next window); else None."""
+        p: FrameEdgesParams = self.params
+        step = frame_step(profile, texture, p, _WALL_PX)
+        if step is None or not 0.75 * width <= start + step <= 1.5 * width:
+            return None
+        colour = run_colour(profile, step)
+        if float(np.linalg.norm(colour - frame)) >= float(np.linalg.norm(colour - wall)):
+            return None
+        return start + step
 
     def _outer(self, image: np.ndarray, blob: Blob, ragged: bool = False,
                min_frame_sides: int = 0) -> Blob | None:
@@ -530,22 +604,38 @@ class FrameEdges(Stage):
             if outward @ ((start + end) / 2 - centre) < 0:
                 outward = -outward
             directions.append((start, end, outward))
-        holds = self._holds_frame(image, directions, offsets)
+        inner = self._inner_frames(image, directions, offsets)
+        holds = inner is not None
         notch_reach = int(np.ceil(p.max_frame_fraction / 2 * shorter))
         inner_reach = int(np.ceil((p.max_leak_fraction or 0.0) * shorter))
-        sides, steps = [], []
-        for start, end, outward in directions:
-            profile, texture = side_profile(image, start, end, outward, offsets)
-            sides.append((start, end, outward, profile, texture))
-            step = None if holds else frame_step(profile, texture, p, _WALL_PX)
-            steps.append(None if step is None else float(offsets[0]) + step)
-        steps = consistent(steps)
+        sides = [(start, end, outward, *side_profile(image, start, end, outward, offsets))
+                 for start, end, outward in directions]
+        steps: list[float | None] = []
+        colours: tuple[np.ndarray, np.ndarray] | None = None  # the frame's and the wall's
+        if inner is not None:
+            width, frame, held = inner
+            # The wall just outside the sides that hold their frame.
+            wall = np.median([side[3][:_EDGE_PX + 2].mean(axis=0)
+                              for side, holding in zip(sides, held, strict=True) if holding],
+                             axis=0)
+            colours = frame, wall
+            steps = [self._missing_side(profile, texture, frame, width, wall,
+                                        float(offsets[0]))
+                     for _, _, _, profile, texture in sides]
+        else:
+            for _, _, _, profile, texture in sides:
+                step = frame_step(profile, texture, p, _WALL_PX)
+                steps.append(None if step is None else float(offsets[0]) + step)
+        if not holds:
+            steps = consistent(steps)
         found = [step for step in steps if step is not None]
-        if len(found) < min_frame_sides:
+        framed = len(found) if inner is None else sum(
+            held or step is not None for held, step in zip(inner[2], steps, strict=True))
+        if framed < min_frame_sides:
             return None
         shifts: list[float | tuple[float, float]] = []
         for (start, end, outward, profile, texture), step in zip(sides, steps, strict=True):
-            if step is None and found:
+            if step is None and found and not holds:
                 # The other sides show the frame's width: look for a fainter edge near it
                 # (a frame shaded to within a few levels of the wall on this side).
                 guided = faint_step(profile, float(np.median(found)) - float(offsets[0]),
@@ -565,7 +655,8 @@ class FrameEdges(Stage):
                     beyond = notch_reach if holds and smooth else 0
                     across = np.arange(-3, 4 + beyond, dtype=np.float32)
                     shifts.append(edge_line(image, start, end, outward,
-                                            p.min_contrast_levels, across))
+                                            p.min_contrast_levels, across,
+                                            colours if beyond else None))
                     continue
                 moved_start, moved_end = start + inside * outward, end + inside * outward
                 near = edge_line(image, moved_start, moved_end, outward, p.min_contrast_levels)

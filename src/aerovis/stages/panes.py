@@ -8,9 +8,14 @@ same window when they line up along a shared side (their extents across the gap 
 `min_overlap` of the shorter and, with `min_span_share`, of the longer one), the gap between
 them is no wider than a bar (`max_gap_fraction` of the larger side of the pair's box), and
 the gap is one flat colour along its length, as a bar is and a strip of brick wall between
-two windows is not.
+two windows is not, and differs from the wall around the pair. Where the light changes
+across a wall, a strip of it between two windows can differ from the wall all around them
+by more than a bar does; with `min_side_contrast_levels` the gap must also differ from the
+wall beside the pair in its own rows, which such a strip matches.
 Merged panes are replaced by the convex hull of their outlines, which is the glass area with
-the bars; `frame_edges` then finds the frame around it.
+the bars, or by their minimum-area rectangle where the hull falls short of one (a pane whose
+region took its part of the frame beside panes that did not); `frame_edges` then finds the
+frame around it.
 Groups join when their boxes line up or when one pane of each does (on a turned wall three
 merged panes' box overlaps the fourth pane without holding it). With `trim_fraction`, a
 region made far from rectangular by a dark brick touching it is opened back to its pane
@@ -36,6 +41,10 @@ Box = tuple[int, int, int, int]
 #: A region trimmed by `trim_fraction` is taken as its pane when the opening keeps this much
 #: of its area and leaves a rectangle this close to one (a pane a dark brick touched).
 TRIM_KEPT_AREA, TRIM_RECTANGULARITY = 0.8, 0.95
+#: Merged panes whose hull is less rectangular than this are their minimum-area rectangle
+#: (the perspective trapezoids of windows on the rendered facades turned up to 10 degrees
+#: stay above it, at 0.974 and more; frame_edges reads each side's slope again anyway).
+HULL_RECTANGULARITY = 0.97
 
 
 class MergePanesParams(Params):
@@ -59,6 +68,12 @@ class MergePanesParams(Params):
         6, ge=0, le=442,
         description="a bar differs from the wall around the pair by at least this (BGR "
         "distance); a strip of that wall between two windows does not",
+    )
+    min_side_contrast_levels: float | None = Field(
+        None, ge=0, le=442,
+        description="a bar also differs by this from the wall on either side of the pair in "
+        "its own rows (BGR distance), which a strip of wall between two windows matches "
+        "where the light changes across the wall (null: not checked)",
     )
     min_span_share: float | None = Field(
         None, gt=0, le=1,
@@ -148,6 +163,29 @@ def wall_colour(image: np.ndarray, box: Box) -> np.ndarray:
     return np.median(image[y0:y1, x0:x1][ring].astype(np.float32), axis=0)
 
 
+def wall_beside(image: np.ndarray, gap: tuple[str, int, int, int, int],
+                union: Box) -> list[np.ndarray]:
+    """Median colour of the wall on either side of the pair in the gap's own rows (columns,
+    for a gap between panes one above the other), as far out as `wall_colour` looks. Where
+    the light changes across a wall, a strip of it between two windows can differ from the
+    ring all around them by more than a bar would, but not from the wall in line with it."""
+    axis, _, _, low, high = gap
+    x, y, w, h = union
+    reach = int(0.3 * min(w, h)) + 4
+    along = slice(low + (high - low) // 5, high - (high - low) // 5)
+    limit = image.shape[1] if axis == "x" else image.shape[0]
+    near, far = (x, x + w) if axis == "x" else (y, y + h)
+    samples = []
+    for start in (near - reach - 3, far + reach):
+        if start < 0 or start + 3 > limit:
+            continue  # that side is out of the picture
+        band = image[along, start:start + 3] if axis == "x" else image[start:start + 3, along]
+        if band.size:
+            samples.append(np.median(band.reshape(-1, image.shape[2]).astype(np.float32),
+                                     axis=0))
+    return samples
+
+
 def gap_colour(image: np.ndarray, gap: tuple[str, int, int, int, int]) -> np.ndarray:
     """Median colour of the middle of the gap."""
     axis, start, end, low, high = gap
@@ -161,6 +199,16 @@ def merged(blobs: list[Blob]) -> Blob:
     """One region covering several: the convex hull of their outlines."""
     hull = cv2.convexHull(np.concatenate([b.points for b in blobs]))
     return blob_from_contour(hull)
+
+
+def window_of(panes: list[Blob]) -> Blob:
+    """Merged panes as one window: their convex hull, or their minimum-area rectangle when
+    the hull is short of one (a pane whose region took its part of the frame, the darker
+    lower half, beside panes that did not: the hull would cut the frame's corners)."""
+    hull = merged(panes)
+    if rectangularity(hull) >= HULL_RECTANGULARITY:
+        return hull
+    return rectangle_of(panes, panes[0])
 
 
 def _fills_box(blobs: list[Blob], share: float) -> bool:
@@ -211,8 +259,13 @@ class MergePanes(Stage):
             return False
         union = cv2.boundingRect(np.array([a[:2], (a[0] + a[2], a[1] + a[3]), b[:2],
                                            (b[0] + b[2], b[1] + b[3])], np.int32))
-        contrast = np.linalg.norm(gap_colour(image, gap) - wall_colour(image, union))
-        return float(contrast) >= p.min_bar_contrast_levels
+        bar = gap_colour(image, gap)
+        if float(np.linalg.norm(bar - wall_colour(image, union))) < p.min_bar_contrast_levels:
+            return False
+        if p.min_side_contrast_levels is None:
+            return True
+        return all(float(np.linalg.norm(bar - wall)) >= p.min_side_contrast_levels
+                   for wall in wall_beside(image, gap, union))
 
     def _pane_of(self, blob: Blob) -> Blob:
         """The region, or the rectangle left when a dark brick or joint that touched it is
@@ -255,7 +308,7 @@ class MergePanes(Stage):
                 if changed:
                     break
         # Each group takes the place of its first pane; the other panes leave the list.
-        result = {id(g[0]): g[0] if len(g) == 1 else merged(g) for g in groups}
+        result = {id(g[0]): g[0] if len(g) == 1 else window_of(g) for g in groups}
         # What else lies inside the box of merged panes is glass too: a pane whose reflection
         # of the sky left only a ragged part of it in the mask.
         for group in (g for g in groups if len(g) > 1):
