@@ -211,8 +211,9 @@ def test_two_windows_one_course_apart_stay_two() -> None:
 def test_glass_with_half_its_frame_is_filled_to_a_rectangle() -> None:
     """A brown frame shaded darker towards the bottom: the dark mask took the glass and the
     frame's lower half, a notched region that would pass for a hole. Filled to its hull's
-    rectangle it is a window as wide as its frame. (Its top stays at the glass: the three
-    other sides show the frame inside, so the region counts as holding its frame.)"""
+    rectangle it is a window as wide as its frame; the three other sides show the frame
+    inside, so the region holds its frame, and its top takes the frame of the same width
+    and colour found beyond it: the whole window."""
     image = brick_wall(np.random.default_rng(8))
     x, y, w, h = BOX
     frame_px = 14
@@ -231,7 +232,7 @@ def test_glass_with_half_its_frame_is_filled_to_a_rectangle() -> None:
         (regions[fill],) = ctx.contours
     filled = regions[0.85]
     assert rectangularity(filled) > 0.97
-    assert np.allclose(filled.bbox, (x, y + frame_px, w, h - frame_px), atol=1), filled.bbox
+    assert np.allclose(filled.bbox, (x, y, w, h), atol=1), filled.bbox
     assert rectangularity(regions[None]) < 0.95  # left notched
 
 
