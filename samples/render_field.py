@@ -287,11 +287,21 @@ def draw_light(rng: np.random.Generator, condition: Condition) -> Light:
     )
 
 
-def vary_haze(rng: np.random.Generator, light: Light) -> Light:
+#: How a hazy clip's haze lies over the scene: "varied" (the clips' own: thicker towards one
+#: side, an airlight from bluish to warm), and for the haze-level benchmark the parts of it
+#: alone: "flat-gray" (one level, a neutral airlight: colours washed towards gray), "colour"
+#: (one level, the varied airlight) and "gradient" (the varied level, a neutral airlight).
+HAZE_KINDS = ("varied", "flat-gray", "colour", "gradient")
+
+
+def vary_haze(rng: np.random.Generator, light: Light, kind: str = "varied") -> Light:
     """Haze as it is outdoors: thicker towards the far side of the frame (the horizon, a
     street's end), by up to `HAZE_SPREAD` of the clip's level either way along a random
     direction, and an airlight from bluish (daylight scattered by fine haze) to warm (smog,
-    low sun), so the per-frame level and colour the stages see is never one flat veil."""
+    low sun), so the per-frame level and colour the stages see is never one flat veil.
+    `kind` (HAZE_KINDS) keeps only one of the two, or neither; the draws are the same."""
+    if kind not in HAZE_KINDS:
+        raise ValueError(f"haze kind {kind!r}: one of {', '.join(HAZE_KINDS)}")
     angle = _uniform(rng, (0.0, 2.0 * math.pi))
     spread = _uniform(rng, (0.3, 1.0)) * HAZE_SPREAD
     ys, xs = np.mgrid[0:HEIGHT, 0:WIDTH].astype(np.float32)
@@ -303,7 +313,10 @@ def vary_haze(rng: np.random.Generator, light: Light) -> Light:
     level = _uniform(rng, (0.8, 0.92))
     airlight = np.float32([level * (1.0 - 0.07 * warmth), level * (1.0 + 0.01 * warmth),
                            level * (1.0 + 0.07 * warmth)])
-    return replace(light, haze_map=haze_map, airlight_bgr=airlight)
+    if kind in ("flat-gray", "gradient"):
+        airlight = np.full(3, level, np.float32)
+    return replace(light, haze_map=None if kind in ("flat-gray", "colour") else haze_map,
+                   airlight_bgr=airlight)
 
 
 # --------------------------------------------------------------------------- drawing
@@ -419,17 +432,26 @@ def apply_camera(img: np.ndarray, light: Light, frame: int, rng: np.random.Gener
     return cv2.convertScaleAbs(cv2.pow(linear, 1.0 / 2.2), alpha=255.0)
 
 
-def render_frames(condition: Condition, seed: int, frames: int,
+def condition_index(condition: Condition) -> int:
+    """The condition's place in CONDITIONS, by name: a variant of a condition (another haze
+    level, say) draws the same scene as the condition itself."""
+    return [c.name for c in CONDITIONS].index(condition.name)
+
+
+def render_frames(condition: Condition, seed: int, frames: int, haze_kind: str = "varied",
                   ) -> tuple[Light, Iterator[tuple[np.ndarray, FieldPlan]]]:
-    """The clip's light and a generator of (picture, plan) for each frame."""
-    rng = np.random.default_rng([seed, CONDITIONS.index(condition)])
+    """The clip's light and a generator of (picture, plan) for each frame.
+
+    `haze_kind` (see HAZE_KINDS) is how a hazy clip's haze is laid over the scene."""
+    rng = np.random.default_rng([seed, condition_index(condition)])
     plans = plan_frames(rng, condition, frames)
     background = make_background(rng, str(rng.choice(sorted(BACKGROUNDS))))
     patches = place_clutter(rng, plans)
     light = draw_light(rng, condition)
     if light.haze:
         # Its own generator: the other conditions' clips stay as they were.
-        light = vary_haze(np.random.default_rng([seed, CONDITIONS.index(condition), 4]), light)
+        light = vary_haze(np.random.default_rng([seed, condition_index(condition), 4]), light,
+                          haze_kind)
     # Clutter is part of the scene: drawn once, it moves with the background's shake.
     draw_patches(background, patches, rng, (render.PAD, render.PAD))
 
@@ -448,11 +470,11 @@ def render_frames(condition: Condition, seed: int, frames: int,
 
 
 def render_condition(path: Path, condition: Condition, seed: int, frames: int,
-                     preset: str = "medium") -> list[Row]:
+                     preset: str = "medium", haze_kind: str = "varied") -> list[Row]:
     """Encode one condition's clip to path and return its truth rows (one a frame).
 
     `preset` is libx264's speed preset; the benchmark renders with a faster one."""
-    light, pictures = render_frames(condition, seed, frames)
+    light, pictures = render_frames(condition, seed, frames, haze_kind)
     path.parent.mkdir(parents=True, exist_ok=True)
     options = {"preset": preset, "crf": str(light.crf), "threads": "1"}
     rows: list[Row] = []

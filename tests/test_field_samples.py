@@ -7,6 +7,9 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+import pytest
+
 from conftest import SAMPLES, load_sample_script, read_jsonl
 from media_compare import assert_detections_close, assert_values_close
 
@@ -96,3 +99,24 @@ def test_the_default_finds_the_obstacle_in_every_condition_without_false_ones(cl
             assert hits >= math.ceil(0.9 * present), (name, hits, present)
         false_total += false
     assert false_total <= 1
+
+
+def test_haze_kinds_keep_the_scene_and_change_only_the_haze() -> None:
+    render_field = load_sample_script("render_field")
+    haze = render_field.CONDITION_BY_NAME["haze"]
+    lights, plans = {}, {}
+    for kind in render_field.HAZE_KINDS:
+        light, frames = render_field.render_frames(haze, 901, 6, kind)
+        lights[kind] = light
+        plans[kind] = [plan for _, plan in frames]
+    assert all(plans[kind] == plans["varied"] for kind in render_field.HAZE_KINDS)
+    for kind in ("flat-gray", "gradient"):  # a neutral airlight
+        assert np.ptp(lights[kind].airlight_bgr) == 0
+    assert np.ptp(lights["varied"].airlight_bgr) > 0
+    for kind in ("flat-gray", "colour"):  # one level over the frame
+        assert lights[kind].haze_map is None
+    for kind in ("varied", "gradient"):  # thicker towards one side
+        spread = lights[kind].haze_map.max() - lights[kind].haze_map.min()
+        assert 0.05 < spread < 2 * render_field.HAZE_SPREAD * lights[kind].haze
+    with pytest.raises(ValueError, match="haze kind"):
+        render_field.render_frames(haze, 901, 2, "fog")
