@@ -163,6 +163,17 @@ def test_calibrate_keeps_an_existing_file_unless_forced(cli, tmp_path, monkeypat
     assert [p.name for p in default.parent.iterdir()] == ["camera-1280x720.yaml"]
 
 
+def test_calibrate_never_writes_over_its_pipeline(cli, tmp_path) -> None:
+    pipeline = tmp_path / "ep.yaml"
+    text = (SAMPLES.parent / "pipelines" / "entry-points.yaml").read_text()
+    pipeline.write_text(text)
+    refused = cli("calibrate", REFERENCE, "--area", "0.22", "--dist", "1", "-p", pipeline,
+                  "-o", pipeline, "--force")
+    assert refused.code == 2 and "is one of the inputs" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1
+    assert pipeline.read_text() == text
+
+
 def test_the_calibrations_readme_names_every_shipped_file() -> None:
     folder = SAMPLES.parent / "calibrations"
     readme = (folder / "README.md").read_text()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 from pathlib import Path
 
 import cv2
@@ -228,3 +229,47 @@ def test_tuned_files_keep_keys_yaml_would_read_as_booleans(cli, tmp_path: Path) 
     assert result.code == 0, result.stderr
     assert cli("validate", out).code == 0
     assert "on: edges" in out.read_text() or "'on': edges" in out.read_text()
+
+
+def test_out_that_is_an_input_or_cannot_be_written_is_refused(cli, tmp_path: Path) -> None:
+    still = tmp_path / "still.png"
+    still.write_bytes((IMAGES / "04-rect-near.png").read_bytes())
+    pipeline = tmp_path / "p.yaml"
+    pipeline.write_text(PAPER.read_text())
+    truth = tmp_path / "truth.jsonl"
+    truth.write_text((TRUTH / "red-obstacle.jsonl").read_text())
+    roi = ("--roi", "488,270,273,195")
+    for out in (still, pipeline):
+        before = out.read_bytes()
+        _one_error_line(cli("tune", still, *roi, "-p", pipeline, "--out", out), 2,
+                        "is one of the inputs")
+        assert out.read_bytes() == before
+    _one_error_line(cli("tune", CLIP, "--truth", truth, "-p", pipeline, "--evals", "2",
+                        "--out", truth), 2, "is one of the inputs")
+    assert truth.read_text() == (TRUTH / "red-obstacle.jsonl").read_text()
+    _one_error_line(cli("tune", still, *roi, "-p", pipeline, "--out", tmp_path), 3,
+                    "it is a folder")
+    _one_error_line(cli("tune", CLIP, "--truth", truth, "-p", pipeline, "--seed", "-1"), 2,
+                    "--seed")
+
+
+def test_out_through_a_symlink_and_to_a_device(cli, tmp_path: Path) -> None:
+    target = tmp_path / "real.yaml"
+    link = tmp_path / "link.yaml"
+    link.symlink_to(target)
+    result = cli("tune", IMAGES / "04-rect-near.png", "--roi", "488,270,273,195",
+                 "-p", PAPER, "--out", link)
+    assert result.code == 0, result.stderr
+    assert link.is_symlink() and "hsv_mask" in target.read_text()
+    assert not list(tmp_path.glob(".*partial*"))
+    # A FIFO (a shell's process substitution) is written through, not replaced by a file.
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    received: list[str] = []
+    reader = threading.Thread(target=lambda: received.append(fifo.read_text()), daemon=True)
+    reader.start()
+    result = cli("tune", IMAGES / "04-rect-near.png", "--roi", "488,270,273,195",
+                 "-p", PAPER, "--out", fifo)
+    reader.join(timeout=30)
+    assert result.code == 0, result.stderr
+    assert fifo.is_fifo() and received and "hsv_mask" in received[0]

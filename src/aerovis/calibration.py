@@ -9,7 +9,6 @@ distance (seed 001's calibration) therefore fixes f = d * sqrt(area_px / area_m2
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ from typing import Any
 import yaml
 
 from aerovis.errors import CalibrationError
+from aerovis.outputs import write_whole
 
 KIND = "aerovis-calibration"
 _ASPECT_TOLERANCE = 0.01
@@ -103,15 +103,7 @@ class Calibration:
         """Write the YAML whole or not at all: to a temporary file beside `path`, renamed
         over it when complete (a device such as /dev/stdout is written directly)."""
         path.parent.mkdir(parents=True, exist_ok=True)
-        if path.exists() and not path.is_file():
-            path.write_text(self.to_yaml(), encoding="utf-8")
-            return
-        partial = path.with_name(f".{path.name}.partial")
-        try:
-            partial.write_text(self.to_yaml(), encoding="utf-8")
-            os.replace(partial, path)
-        finally:
-            partial.unlink(missing_ok=True)
+        write_whole(path, self.to_yaml())
 
 
 def load_calibration(path: Path) -> Calibration:

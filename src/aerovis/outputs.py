@@ -93,3 +93,27 @@ def refuse_unwritable_outputs(outputs: Iterable[tuple[str, Path]]) -> None:
         elif not os.access(folder, os.W_OK):
             raise OutputError(f"cannot write {option} {path}: folder {folder} is not writable",
                               "check its permissions or write elsewhere")
+
+
+def write_whole(path: Path, text: str) -> None:
+    """Write `text` to `path` complete or not at all: to a temporary file beside the real
+    target (a symlink is written through, not replaced), renamed over it when complete. A
+    target that is not a regular file (a device such as /dev/stdout, a FIFO) is written
+    directly: renaming over it would replace the device with a file. OSError propagates
+    (a full disk, a folder that cannot be written) for the caller to name."""
+    target = _real(path)
+    if target.exists() and not target.is_file():
+        if target.is_dir():
+            raise IsADirectoryError(21, "Is a directory", str(path))
+        with open(target, "w", encoding="utf-8") as stream:
+            stream.write(text)
+        return
+    partial = target.with_name(f".{target.name}.partial")
+    try:
+        with open(partial, "w", encoding="utf-8") as stream:
+            stream.write(text)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(partial, target)
+    finally:
+        partial.unlink(missing_ok=True)

@@ -13,7 +13,7 @@ from aerovis.calibrate import (
     parse_roi,
 )
 from aerovis.cli.console import Messages
-from aerovis.errors import OutputError, UsageError
+from aerovis.errors import OutputError, PipelineError, UsageError
 from aerovis.outputs import refuse_outputs_that_are_inputs
 from aerovis.pipeline.loader import load_pipeline_file
 from aerovis.pipeline.shipped import resolve_pipeline
@@ -60,8 +60,9 @@ def calibrate(
     uncertain. An existing calibration file is kept unless --force.
     """
     messages = Messages()
+    read = [*images, *_pipeline_file(pipeline)]
     if out is not None:
-        _refuse_to_overwrite(out, images, force)
+        _refuse_to_overwrite(out, read, force)
     report: list[str] = []  # printed once the file is written
     warnings: list[str] = []
     if chessboard is not None:
@@ -92,7 +93,7 @@ def calibrate(
     width, height = calibration.image_size
     path = out or Path("calibrations") / f"{camera}-{width}x{height}.yaml"
     if out is None:
-        _refuse_to_overwrite(path, images, force)
+        _refuse_to_overwrite(path, read, force)
     try:
         calibration.save(path)
     except OSError as exc:
@@ -105,9 +106,19 @@ def calibrate(
     print(path)
 
 
-def _refuse_to_overwrite(path: Path, images: list[Path], force: bool) -> None:
-    """Never write over a picture being read; over another calibration only with --force."""
-    refuse_outputs_that_are_inputs([("--out", path)], images)
+def _pipeline_file(pipeline: str) -> list[Path]:
+    """The pipeline's file, to keep --out off it (none for a name that is not one: the
+    run that uses it says so)."""
+    try:
+        return [resolve_pipeline(pipeline)]
+    except PipelineError:
+        return []
+
+
+def _refuse_to_overwrite(path: Path, read: list[Path], force: bool) -> None:
+    """Never write over a picture or the pipeline being read; over another calibration only
+    with --force."""
+    refuse_outputs_that_are_inputs([("--out", path)], read)
     if path.exists() and not force:
         raise UsageError(f"{path} already exists",
                          "pass --force to overwrite it, or --out another file")

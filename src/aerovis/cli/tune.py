@@ -13,6 +13,7 @@ from aerovis.cli.console import Messages
 from aerovis.errors import UsageError
 from aerovis.evaluation.metrics import LabelScore
 from aerovis.evaluation.records import read_records
+from aerovis.outputs import refuse_outputs_that_are_inputs, refuse_unwritable_outputs
 from aerovis.pipeline.loader import PipelineSpec, load_pipeline_file
 from aerovis.pipeline.shipped import DEFAULT_PIPELINE, resolve_pipeline
 from aerovis.sources.base import FrameSelection
@@ -53,7 +54,7 @@ def tune(
     evaluations: int = typer.Option(
         300, "--evals", min=1, help="--truth: stop after N pipeline runs (reproducible)."
     ),
-    seed: int = typer.Option(0, "--seed", help="--truth: seed of the search."),
+    seed: int = typer.Option(0, "--seed", min=0, help="--truth: seed of the search."),
     stride: int = typer.Option(1, "--stride", min=1, help="--truth: use every N-th frame."),
     cache_mb: int = typer.Option(
         256, "--cache-mb", min=0, help="--truth: decoded frames kept in memory, MiB; the rest "
@@ -73,6 +74,8 @@ def tune(
                          "(search against truth), not both or neither",
                          "see `aerovis tune --help`")
     spec = load_pipeline_file(resolve_pipeline(pipeline))
+    if out is not None:
+        _refuse_bad_out(out, [Path(i) for i in inputs], truth, spec)
     if roi is not None:
         if len(inputs) != 1:
             raise UsageError("--roi takes one image", "give the still the box was drawn on")
@@ -116,6 +119,16 @@ def tune(
     if out is not None:
         write_pipeline(result.pipeline_text, out, _base_dir(spec))
     _print_truth(result, store, out)
+
+
+def _refuse_bad_out(out: Path, inputs: list[Path], truth: Path | None,
+                    spec: PipelineSpec) -> None:
+    """Refuse, before any work, an --out that is an input, the truth or the pipeline read
+    (writing it would destroy it), or that cannot be written."""
+    read = [*inputs, *([truth] if truth is not None else []),
+            *([spec.path] if spec.path is not None else [])]
+    refuse_outputs_that_are_inputs([("--out", out)], read)
+    refuse_unwritable_outputs([("--out", out)])
 
 
 def _base_dir(spec: PipelineSpec) -> Path:

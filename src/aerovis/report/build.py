@@ -6,14 +6,13 @@ page; `--png DIR` gets the same plots as PNG files named after the source and th
 
 from __future__ import annotations
 
-import os
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 from aerovis.errors import OutputError
-from aerovis.outputs import refuse_outputs_that_are_inputs
+from aerovis.outputs import refuse_outputs_that_are_inputs, write_whole
 from aerovis.records import load_frame_records
 from aerovis.report.contact import contact_sheet
 from aerovis.report.page import SourceSection, render_page
@@ -70,10 +69,8 @@ def write_report(detections: Path, out: Path | None = None, input_text: str | No
 
 
 def _write_atomically(path: Path, text: str) -> None:
-    partial = path.with_name(f".{path.name}.partial")
     try:
-        partial.write_text(text, encoding="utf-8")
-        os.replace(partial, path)
+        write_whole(path, text)
     except OSError as exc:
         raise OutputError(f"cannot write report {path}: {exc.strerror}",
                           "check that its folder exists and is writable") from None

@@ -13,7 +13,8 @@ from typing import Any
 
 import yaml
 
-from aerovis.errors import InputError, PipelineError
+from aerovis.errors import OutputError, PipelineError
+from aerovis.outputs import write_whole
 from aerovis.pipeline.loader import PipelineSpec, load_pipeline_text
 from aerovis.pipeline.located_yaml import parse_located
 
@@ -109,11 +110,8 @@ def validate_text(text: str, where: Path, base_dir: Path) -> PipelineSpec:
 def write_pipeline(text: str, out: Path, base_dir: Path) -> None:
     """Validate and write a pipeline file (complete, or not at all)."""
     validate_text(text, out, base_dir)
-    partial = out.with_name(out.name + ".partial")
     try:
-        partial.write_text(text, encoding="utf-8")
-        partial.replace(out)
+        write_whole(out, text)
     except OSError as exc:
-        partial.unlink(missing_ok=True)
-        raise InputError(f"cannot write {out}: {exc.strerror or exc}",
+        raise OutputError(f"cannot write {out}: {exc.strerror or exc}",
                          "check that the folder exists and is writable") from None
