@@ -18,8 +18,10 @@ import os
 import shlex
 import shutil
 import socket
+import struct
 import subprocess
 import sys
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -111,6 +113,18 @@ CASES: list[Case] = [
     Case("detect: truncated jpeg", "detect cut.jpg -q", 3, "could not be decoded", partial=True),
     Case("detect: broken image in a folder", "detect broken -q", 3, "could not be decoded",
          partial=True),
+    # POSIX names are bytes: one that is not UTF-8 (\udcff is the byte 0xff as Python holds
+    # it) crashed OpenCV's process and could not be written in the JSON output.
+    Case("detect: image name not UTF-8", "detect bad\udcffname.png", 3, "is not valid UTF-8"),
+    Case("detect: video name not UTF-8", "detect v\udcff.mp4", 3, "is not valid UTF-8"),
+    Case("detect: folder holding a name not UTF-8", "detect mixednames", 0,
+         "skipped 1 file(s) whose names are not valid UTF-8"),
+    Case("tune: image name not UTF-8",
+         "tune bad\udcffname.png --roi 1,1,5,5 -p red-obstacle-paper", 3, "is not valid UTF-8"),
+    Case("calibrate: image name not UTF-8", "calibrate bad\udcffname.png --area 0.22 --dist 1",
+         3, "is not valid UTF-8"),
+    Case("detect: image over OpenCV's pixel limit", "detect huge.png -q", 3,
+         "larger than OpenCV decodes", partial=True),
     # detect: outputs
     Case("detect: --out is the input", "detect {image} --out image.png", 2, "one of the inputs"),
     Case("detect: --out ./input", "detect image.png --out ./image.png", 2, "one of the inputs"),
@@ -392,6 +406,16 @@ def _write_picture(path: Path, size: tuple[int, int]) -> None:
     assert cv2.imwrite(str(path), image)
 
 
+def _png_header_only(width: int, height: int) -> bytes:
+    """A small PNG whose header claims `width` x `height` (its data is a few zero rows)."""
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (struct.pack(">I", len(data)) + kind + data
+                + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
+    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
+            + chunk(b"IDAT", zlib.compress(bytes(1000))) + chunk(b"IEND", b""))
+
+
 def _prepare(folder: Path) -> None:
     """The files the rows name, all small, in one folder the rows run in."""
     shutil.copy(CLIP, folder / "clip.mp4")
@@ -416,6 +440,12 @@ def _prepare(folder: Path) -> None:
     shutil.copy(folder / "image.png", folder / "broken" / "a.png")
     (folder / "broken" / "b.png").write_bytes(b"\x89PNG broken")
     (folder / "empty").mkdir()
+    shutil.copy(folder / "image.png", folder / "bad\udcffname.png")
+    shutil.copy(CLIP, folder / "v\udcff.mp4")
+    (folder / "mixednames").mkdir()
+    shutil.copy(folder / "image.png", folder / "mixednames" / "a.png")
+    shutil.copy(folder / "image.png", folder / "mixednames" / "b\udcfe.png")
+    (folder / "huge.png").write_bytes(_png_header_only(50_000, 50_000))
     (folder / "notes").mkdir()
     (folder / "notes" / "flight.txt").write_text("notes\n")
     (folder / "outdir").mkdir()

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from aerovis.errors import InputError
 from aerovis.sources.images import is_image_path, natural_key
+from aerovis.sources.names import utf8_named
 from aerovis.sources.video import is_video_path
 
 
@@ -22,6 +23,7 @@ def glob_media(pattern: str, warn: Callable[[str], None]) -> tuple[list[Path], l
                      key=natural_key)
     if not matches:
         raise InputError(f"no files match {pattern!r}", "check the pattern (quote it)")
+    matches = utf8_named(matches, pattern, warn)
     images = [p for p in matches if is_image_path(p)]
     videos = [p for p in matches if is_video_path(p)]
     skipped = [p.name for p in matches if not is_image_path(p) and not is_video_path(p)]

@@ -12,6 +12,7 @@ import numpy as np
 from aerovis.errors import InputError
 from aerovis.frame import Frame
 from aerovis.sources.base import FrameSelection
+from aerovis.sources.names import check_utf8_name
 
 IMAGE_SUFFIXES = frozenset(
     {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".jp2", ".pgm", ".ppm", ".pnm"}
@@ -37,10 +38,16 @@ def looks_truncated(path: Path) -> bool:
 
 
 def read_image(path: Path) -> np.ndarray | None:
-    """The image as BGR, or None when it cannot be decoded whole."""
+    """The image as BGR, or None when it cannot be decoded whole (or is larger than OpenCV
+    decodes: its pixel limit guards against a small file that unpacks into gigabytes).
+    A name that is not UTF-8 is an InputError."""
+    check_utf8_name(path)
     if looks_truncated(path):
         return None
-    return cv2.imread(str(path), cv2.IMREAD_COLOR)
+    try:
+        return cv2.imread(str(path), cv2.IMREAD_COLOR)
+    except cv2.error:
+        return None
 
 
 def natural_key(path: Path) -> list[int | str]:
@@ -75,6 +82,9 @@ class ImageSequenceSource:
                 continue
             yield Frame(source=str(path), index=index, t=None, image=image)
             emitted += 1
+        if unreadable and len(self.paths) == 1:
+            raise InputError(f"{self.name} could not be decoded as an image (damaged, cut "
+                             "off, or larger than OpenCV decodes)", "replace the file")
         if unreadable:
             shown = ", ".join(unreadable[:3]) + (" ..." if len(unreadable) > 3 else "")
             raise InputError(

@@ -12,6 +12,7 @@ from aerovis.errors import InputError, UsageError
 from aerovis.sources.base import FrameSelection, Source
 from aerovis.sources.globbing import glob_media
 from aerovis.sources.images import ImageSequenceSource, is_image_path, natural_key
+from aerovis.sources.names import check_utf8_name, utf8_named
 from aerovis.sources.rtmp import RtmpSource
 from aerovis.sources.rtsp import RtspSource, RtspTransport
 from aerovis.sources.udp import Policy, StreamFormat, UdpSource
@@ -73,6 +74,7 @@ def resolve_inputs(
                 "folders or globs",
             )
         path = Path(text)
+        check_utf8_name(path)
         if path.is_dir():
             sources.append(_folder_source(text, path, selection, warn))
         elif path.is_file():
@@ -130,6 +132,7 @@ def _folder_source(
 ) -> Source:
     files = sorted((p for p in folder.iterdir() if p.is_file() and not p.name.startswith(".")),
                    key=natural_key)
+    files = utf8_named(files, text, warn)
     images = [p for p in files if is_image_path(p)]
     skipped = [p.name for p in files if not is_image_path(p)]
     if not images:

@@ -10,6 +10,7 @@ import cv2
 from aerovis.errors import InputError
 from aerovis.frame import Frame
 from aerovis.sources.base import FrameSelection
+from aerovis.sources.names import check_utf8_name
 
 #: A container's frame count may be estimated from its duration; allow this much slack
 #: before calling a short read a truncation.
@@ -38,6 +39,7 @@ def open_video(path: Path, name: str, decoder_threads: int | None = None) -> cv2
     """`path` through OpenCV's FFmpeg backend with `decoder_threads` (None: DECODER_THREADS);
     a file FFmpeg cannot open is an `InputError`."""
     threads = DECODER_THREADS if decoder_threads is None else decoder_threads
+    check_utf8_name(path)
     capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG, [cv2.CAP_PROP_N_THREADS, threads])
     if not capture.isOpened():
         capture.release()
