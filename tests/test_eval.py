@@ -205,6 +205,8 @@ def test_malformed_truth_line_names_file_and_line(cli, tmp_path: Path) -> None:
     det = _write(tmp_path / "det.jsonl", _record("clip.mp4", 0))
     truth = _write(tmp_path / "truth.jsonl", _record("clip.mp4", 0), "{not json")
     _one_error_line(cli("eval", det, truth), 2, f"{truth}:2", "not JSON")
+    truth = _write(tmp_path / "truth.jsonl", _record("clip.mp4", 0), "[" * 100_000)
+    _one_error_line(cli("eval", det, truth), 2, f"{truth}:2", "nested too deep")
     bad_box = {"source": "clip.mp4", "frame": 0, "detections": [{"label": "x", "bbox": [1, 2]}]}
     truth = _write(tmp_path / "truth.jsonl", bad_box)
     _one_error_line(cli("eval", det, truth), 2, f"{truth}:1", "detections[0]", "bbox")
@@ -238,7 +240,10 @@ def test_a_frame_twice(cli, tmp_path: Path) -> None:
     (("--iou", "0"), ("--iou must be in (0, 1]",)),
     (("--iou", "1.5"), ("--iou must be in (0, 1]",)),
     (("--min-recall", "95"), ("--min-recall must be in 0..1",)),
-    (("--max-area-error", "-1"), ("--max-area-error must be >= 0",)),
+    (("--max-area-error", "-1"), ("--max-area-error must be a number >= 0",)),
+    (("--max-area-error", "nan"), ("--max-area-error must be a number >= 0",)),
+    (("--max-area-error", "inf"), ("--max-area-error must be a number >= 0",)),
+    (("--min-recall", "nan"), ("--min-recall must be in 0..1",)),
 ])
 def test_bad_options(cli, paper_on_clip, args, words) -> None:
     _one_error_line(cli("eval", paper_on_clip, CLIP_RECORDS, *args), 2, *words)

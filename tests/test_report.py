@@ -259,6 +259,18 @@ def test_report_outputs_naming_an_input_are_refused(cli, tmp_path: Path) -> None
     assert records.read_text() == before
     _one_line_error(cli("report", records, "-o", tmp_path / "no" / "r.html"), 3,
                     "cannot write report")
+    _one_line_error(cli("report", records, "-o", tmp_path), 3, "cannot write report")
+    link = tmp_path / "link.html"
+    link.symlink_to(tmp_path / "real.html")
+    assert cli("report", records, "-o", link).code == 0
+    assert link.is_symlink() and "<html" in (tmp_path / "real.html").read_text().lower()
+
+
+def test_records_nested_too_deep_are_refused(cli, tmp_path: Path) -> None:
+    deep = tmp_path / "deep.jsonl"
+    deep.write_text("[" * 100_000 + "\n")
+    _one_line_error(cli("report", deep), 3,
+                    "deep.jsonl:1: not an aerovis frame record (JSON nested too deep")
 
 
 def test_report_input_for_other_records_is_refused(cli, tmp_path: Path) -> None:

@@ -119,6 +119,9 @@ def _json_rows(text: str, path: Path) -> list[dict[str, object]]:
         except json.JSONDecodeError as exc:
             raise UsageError(f"distance log {path}, line {number}: invalid JSON ({exc.msg})") \
                 from None
+        except RecursionError:
+            raise UsageError(f"distance log {path}, line {number}: JSON nested too deep, "
+                             "expected an object") from None
         if not isinstance(row, dict):
             raise UsageError(f"distance log {path}, line {number}: expected an object")
         rows.append(row)

@@ -47,6 +47,9 @@ def load_frame_records(path: Path) -> list[Record]:
         except json.JSONDecodeError as exc:
             raise InputError(f"{path}:{number}: not a JSON line ({exc.msg})",
                              "the file is cut off or not aerovis output; re-run detect") from None
+        except RecursionError:
+            raise InputError(f"{path}:{number}: not an aerovis frame record (JSON nested too "
+                             "deep to read)", "give the file `aerovis detect` wrote") from None
         if isinstance(value, dict) and "event" in value:
             events += 1
         elif is_frame_record(value):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -98,8 +99,8 @@ def _gates(recall: float | None, precision: float | None, area: float | None) ->
     for flag, value in (("--min-recall", recall), ("--min-precision", precision)):
         if value is not None and not 0 <= value <= 1:
             raise UsageError(f"{flag} must be in 0..1 (got {value:g})", f"e.g. {flag} 0.95")
-    if area is not None and area < 0:
-        raise UsageError(f"--max-area-error must be >= 0 (got {area:g})",
+    if area is not None and not 0 <= area < math.inf:
+        raise UsageError(f"--max-area-error must be a number >= 0 (got {area:g})",
                          "it is a fraction: 0.03 for 3 %")
     return Gates(recall, precision, area)
 

@@ -78,6 +78,9 @@ def parse_record(text: str, where: str, line: int) -> Record | None:
     except json.JSONDecodeError as exc:
         raise RecordsError(f"{where}: not JSON ({exc.msg}, column {exc.colno})",
                            "each line must be one frame record") from None
+    except RecursionError:
+        raise RecordsError(f"{where}: not a frame record (JSON nested too deep to read)",
+                           "each line must be one frame record") from None
     if not isinstance(raw, dict):
         raise RecordsError(f"{where}: a frame record must be a JSON object")
     if "event" in raw:
