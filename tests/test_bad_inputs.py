@@ -333,6 +333,13 @@ CASES: list[Case] = [
     Case("calibrate: --out a folder", "calibrate reference.jpg --area 0.22 --dist 1 "
          "--out outdir --force", 3, "cannot write calibration outdir"),
     # pipeline documents (moved here from test_pipeline_loader.py)
+    # Sizes that passed validation and then ran out of memory or overflowed in a stage.
+    Pipeline("a frame wider than any", HEAD + "  - contours: {}\n  - frame_edges: "
+             "{min_frame_px: .inf}\n  - emit: {}\n", "must be <= 256"),
+    Pipeline("an opening a billion px wide", HEAD + "  - contours: {}\n  - hole_rims: "
+             "{open_px: 1000000000}\n  - emit: {}\n", "must be <= 64"),
+    Pipeline("an infinite drone", HEAD + "  - contours: {}\n  - metric_area: {drone: "
+             "{width_m: .inf, height_m: 0.1}}\n  - emit: {}\n", "must be <= 100"),
     Pipeline("negative iterations", HEAD + "  - morphology: {op: erode, iterations: -1}\n" + TAIL,
              "x.yaml:4: stages[1].morphology.iterations: must be >= 0 (got -1)"),
     Pipeline("wrong type", HEAD + "  - morphology: {op: erode, iterations: two}\n" + TAIL,

@@ -62,7 +62,8 @@ class FrameEdgesParams(Params):
         0.3, gt=0, le=1,
         description="search this far beyond a side, as a fraction of the region's shorter side",
     )
-    min_frame_px: float = Field(3, ge=1, description="a frame is at least this wide, px")
+    min_frame_px: float = Field(3, ge=1, le=256,
+                                description="a frame is at least this wide, px")
     min_contrast_levels: float = Field(
         3, gt=0, description="frame and wall colours differ by at least this (BGR distance)"
     )

@@ -35,9 +35,9 @@ NO_DISTANCE = "no distance for the frame: metric fields are null"
 
 
 class Drone(Params):
-    width_m: float = Field(gt=0, description="drone width, m")
-    height_m: float = Field(gt=0, description="drone height, m")
-    margin_m: float = Field(0.05, ge=0, description="clearance wanted on every side, m")
+    width_m: float = Field(gt=0, le=100, description="drone width, m")
+    height_m: float = Field(gt=0, le=100, description="drone height, m")
+    margin_m: float = Field(0.05, ge=0, le=100, description="clearance wanted on every side, m")
 
 
 class MetricAreaParams(Params):

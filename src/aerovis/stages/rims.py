@@ -61,7 +61,7 @@ class HoleRimsParams(Params):
         description="... unless that keeps less than this share of the region's area",
     )
     open_px: int = Field(
-        5, ge=1, description="open the smooth pixels with this square kernel first, px, to "
+        5, ge=1, le=64, description="open the smooth pixels with this square kernel first, px, to "
         "cut narrow joins where a side's edge with a brick is faint (1: no opening)",
     )
 
