@@ -80,6 +80,46 @@ def test_a_wrong_mask_is_recovered_from_one_still(cli, tmp_path: Path, name: str
     assert stills["recall"] == 1.0 and stills["precision"] == 1.0
 
 
+def test_the_default_pipeline_takes_the_ranges_into_its_hysteresis(cli, tmp_path: Path) -> None:
+    """`tune --roi` on red-obstacle (the default, no -p): the ranges are proposed on the
+    image its hsv_hysteresis sees (after normalize_light), the proposal becomes the weak range
+    and its core the strong one; a copy of the default seeking blue finds nothing, tuned on
+    one still it finds the obstacle in the clip and the stills."""
+    default = REPO / "pipelines" / "red-obstacle.yaml"
+    blue = tmp_path / "blue.yaml"
+    blue.write_text(default.read_text()
+                    .replace("strong: [[[170, 160, 90], [3, 255, 255]]]",
+                             "strong: [[[100, 160, 90], [125, 255, 255]]]")
+                    .replace("weak: [[[165, 100, 40], [7, 255, 255]]]",
+                             "weak: [[[95, 100, 40], [130, 255, 255]]]"))
+    name = "04-rect-near.png"
+    truth_box = tuple(int(v) for v in _truth_box(name).split(","))
+    found = cli("detect", IMAGES / name, "-p", blue, "-q").records[0]["detections"]
+    assert all(iou(tuple(d["bbox"]), truth_box) < 0.1 for d in found)
+    tuned = tmp_path / "tuned.yaml"
+    result = cli("tune", IMAGES / name, "--roi", _truth_box(name), "-p", blue, "--out", tuned)
+    assert result.code == 0, result.stderr
+    assert result.stdout.startswith("hsv_hysteresis strong range: ")
+    stages = yaml.safe_load(tuned.read_text())["stages"]
+    assert "normalize_light" in stages[0]
+    (hysteresis,) = [s["hsv_hysteresis"] for s in stages
+                     if isinstance(s, dict) and "hsv_hysteresis" in s]
+    ((strong_lo, strong_hi),), ((weak_lo, weak_hi),) = hysteresis["strong"], hysteresis["weak"]
+    assert strong_lo[0] == weak_lo[0] > weak_hi[0] == strong_hi[0]  # red, through hue 0
+    assert strong_lo[1] > weak_lo[1] and strong_lo[2] > weak_lo[2]  # the core is stricter
+    det = tmp_path / "clip.jsonl"
+    assert cli("detect", CLIP, "-p", tuned, "-q", "-o", det).code == 0
+    clip = _scores(cli, det, TRUTH / "red-obstacle.jsonl")
+    assert clip["recall"] >= 0.95 and clip["false_on_empty"] == 0
+    det_images = tmp_path / "images.jsonl"
+    assert cli("detect", IMAGES, "-p", tuned, "-q", "-o", det_images).code == 0
+    stills = _scores(cli, det_images, TRUTH / "images.jsonl")
+    assert stills["recall"] == 1.0 and stills["precision"] == 1.0
+    # The README's example: no -p, the default pipeline.
+    plain = cli("tune", IMAGES / name, "--roi", _truth_box(name), "--out", tmp_path / "my.yaml")
+    assert plain.code == 0 and "hsv_hysteresis" in (tmp_path / "my.yaml").read_text()
+
+
 def _scene(seed: int, gain: float) -> tuple[np.ndarray, tuple[int, int, int, int]]:
     """A grey noisy scene with patches of several hues and one yellow-green object."""
     rng = np.random.default_rng(seed)
@@ -145,7 +185,7 @@ def test_bad_roi(cli, roi, words) -> None:
 def test_roi_bad_input_otherwise(cli, tmp_path: Path) -> None:
     still = IMAGES / "02-rect-far.png"
     _one_error_line(cli("tune", still, "--roi", "1,1,5,5", "-p", "entry-points"), 2,
-                    "no hsv_mask stage")
+                    "no hsv_mask or hsv_hysteresis stage")
     _one_error_line(cli("tune", tmp_path / "none.png", "--roi", "1,1,5,5"), 3, "no such image")
     _one_error_line(cli("tune", still), 2, "give --roi")
     _one_error_line(cli("tune", still, "--roi", "1,1,5,5", "--truth", TRUTH / "images.jsonl"),

@@ -19,6 +19,7 @@ from aerovis.pipeline.shipped import DEFAULT_PIPELINE, resolve_pipeline
 from aerovis.sources.base import FrameSelection
 from aerovis.sources.resolve import resolve_inputs
 from aerovis.tuning.frames import MIB, FrameStore
+from aerovis.tuning.mask_ranges import HsvRange
 from aerovis.tuning.params import select_params
 from aerovis.tuning.pipeline_yaml import write_pipeline
 from aerovis.tuning.roi import Roi
@@ -142,10 +143,18 @@ def _search_bar() -> Progress:
                     console=Console(stderr=True), transient=True)
 
 
-def _print_still(result: StillTuning, out: Path | None, label: str) -> None:
-    rng = result.proposal.range
+def _shown(rng: HsvRange) -> str:
     wraps = " (hue wraps through 0)" if rng.lower[0] > rng.upper[0] else ""
-    print(f"hsv_mask range: [{list(rng.lower)}, {list(rng.upper)}]{wraps}")
+    return f"[{list(rng.lower)}, {list(rng.upper)}]{wraps}"
+
+
+def _print_still(result: StillTuning, out: Path | None, label: str) -> None:
+    ranges = result.ranges
+    if ranges.weak is None:
+        print(f"hsv_mask range: {_shown(ranges.strong)}")
+    else:
+        print(f"hsv_hysteresis strong range: {_shown(ranges.strong)}, weak range: "
+              f"{_shown(ranges.weak)}")
     print(f"pixel precision {result.proposal.precision:.3f}, recall "
           f"{result.proposal.recall:.3f} (every ROI pixel counted as the object's)")
     if result.best is None:
