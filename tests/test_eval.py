@@ -249,6 +249,10 @@ def test_bad_options(cli, paper_on_clip, args, words) -> None:
     _one_error_line(cli("eval", paper_on_clip, CLIP_RECORDS, *args), 2, *words)
 
 
+def test_both_files_from_stdin(cli) -> None:
+    _one_error_line(cli("eval", "-", "-"), 2, "cannot both be -")
+
+
 def test_gates_without_truth(cli, paper_on_clip) -> None:
     _one_error_line(cli("eval", paper_on_clip, "--min-recall", "0.9"), 2, "need a TRUTH file")
 

@@ -242,6 +242,12 @@ def detect(
         messages.warn(warning)
     if mavlink_target is not None:
         _check_angles(spec, camera is not None or hfov_deg is not None)
+    if events_only and not any(stage.name == "events" for stage in spec.stages):
+        raise UsageError(f"--events-only: pipeline {spec.name} has no events stage, so there "
+                         "would be nothing to write",
+                         "use a pipeline with an `events` stage (red-obstacle, ...) or drop "
+                         "--events-only")
+    _refuse_unsupported_urls(out, annotate)
     if verbose:
         messages.info(f"pipeline {spec.name} ({spec.path}): "
                       + " -> ".join(s.name for s in spec.stages))
@@ -333,6 +339,19 @@ def _progress(
     if messages.wants_progress():
         return TerminalProgress(messages.console, totals)
     return PlainProgress(totals, interval_s)
+
+
+def _refuse_unsupported_urls(outs: list[str], annotate: str | None) -> None:
+    """An output that looks like a URL but is neither udp:// nor mavlink: would otherwise be
+    taken for a file path (tcp://h:1 as the folder tcp:)."""
+    named = [("--out", o) for o in outs] + ([("--annotate", annotate)] if annotate else [])
+    for option, target in named:
+        if "://" in target and not target.startswith("udp://") and not is_mavlink(target):
+            scheme = target.split("://", 1)[0]
+            raise UsageError(f"unsupported {option} {target!r}: aerovis does not send to "
+                             f"{scheme}://",
+                             "give a file, - (stdout), udp://HOST:PORT or mavlink:udpout:HOST:PORT"
+                             if option == "--out" else "give a file, a folder or udp://HOST:PORT")
 
 
 def _open_sinks(outs: list[str], messages: Messages, events_only: bool = False,

@@ -67,6 +67,10 @@ def eval_command(
     mode = _mode(match)
     if not 0 < min_iou <= 1:
         raise UsageError(f"--iou must be in (0, 1] (got {min_iou:g})", "e.g. --iou 0.5")
+    if truth is not None and str(detections) == str(truth) == "-":
+        raise UsageError("DETECTIONS and TRUTH cannot both be - (standard input holds one file)",
+                         "give the truth as a file: aerovis detect ... | aerovis eval - "
+                         "truth.jsonl")
     found = read_records(detections, "detections")
     if truth is None:
         if gates.any():
