@@ -339,6 +339,13 @@ CASES: list[Case] = [
     Case("calibrate: --out a folder", "calibrate reference.jpg --area 0.22 --dist 1 "
          "--out outdir --force", 3, "cannot write calibration outdir"),
     # pipeline documents (moved here from test_pipeline_loader.py)
+    # An unknown key inside a nested mapping is told that mapping's keys, not the stage's.
+    Pipeline("unknown key in a nested mapping", "version: 1\nstages:\n  - gray\n"
+             "  - intensity_mask: {dark: {foo: 1}}\n" + TAIL,
+             "dark: unknown key 'foo'; valid keys: percentile, factor, weak_factor, local"),
+    Pipeline("unknown key in a list item", HEAD + TAIL + "  - events: {rules: [{event: "
+             "appeared, label: obstacle, fro_frames: 3}]}\n",
+             "(did you mean 'for_frames'?); valid keys: event, name, label, for_frames"),
     # Sizes that passed validation and then ran out of memory or overflowed in a stage.
     Pipeline("a frame wider than any", HEAD + "  - contours: {}\n  - frame_edges: "
              "{min_frame_px: .inf}\n  - emit: {}\n", "must be <= 256"),

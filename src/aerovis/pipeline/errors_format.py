@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import difflib
-from typing import Any
+from typing import Any, get_args
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
 from aerovis.pipeline.located_yaml import KeyPath
@@ -69,10 +69,38 @@ def _describe(error: ErrorDetails, valid_keys: list[str]) -> tuple[KeyPath, str]
     return loc, f"{error['msg'][0].lower()}{error['msg'][1:]} (got {got!r})"
 
 
+def keys_at(model: type[BaseModel], path: KeyPath) -> list[str]:
+    """The keys of the (possibly nested) model that `path` leads to inside `model`: an
+    unknown key in `intensity_mask.dark` must be told the keys of `dark`, not the stage's.
+    List items are stepped through; where the path leaves the models, the last one's keys."""
+    current = model
+    for part in path:
+        if isinstance(part, int):
+            continue
+        field = current.model_fields.get(str(part))
+        nested = _model_in(field.annotation) if field is not None else None
+        if nested is None:
+            break
+        current = nested
+    return list(current.model_fields)
+
+
+def _model_in(annotation: Any) -> type[BaseModel] | None:
+    """The pydantic model an annotation holds (itself, or inside Optional / list / union)."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in get_args(annotation):
+        found = _model_in(arg)
+        if found is not None:
+            return found
+    return None
+
+
 def describe_validation(
-    exc: ValidationError, valid_keys: list[str]
+    exc: ValidationError, model: type[BaseModel]
 ) -> tuple[KeyPath, str, int]:
     """The first error's key path (relative to the model) and message, and how many more."""
     errors = exc.errors(include_url=False)
-    path, message = _describe(errors[0], valid_keys)
+    first = errors[0]
+    path, message = _describe(first, keys_at(model, tuple(first["loc"])[:-1]))
     return path, message, len(errors) - 1

@@ -185,7 +185,7 @@ def _build_stage(index: int, item: Any, setup: StageSetup, report: _Reporter) ->
     try:
         params = cls.Params.model_validate(raw_params)
     except ValidationError as exc:
-        rel, message, more = describe_validation(exc, list(cls.Params.model_fields))
+        rel, message, more = describe_validation(exc, cls.Params)
         extra = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
         raise report.error((*where, *rel), message + extra) from None
     try:
