@@ -163,6 +163,24 @@ def test_calibrate_keeps_an_existing_file_unless_forced(cli, tmp_path, monkeypat
     assert [p.name for p in default.parent.iterdir()] == ["camera-1280x720.yaml"]
 
 
+def test_an_object_cut_by_the_picture_edge_is_no_reference(cli, tmp_path) -> None:
+    image = np.full((720, 1280, 3), 185, np.uint8)
+    cv2.rectangle(image, (0, 600), (1279, 719), (40, 40, 40), -1)  # a dark floor
+    path = tmp_path / "floor.png"
+    cv2.imwrite(str(path), image)
+    refused = cli("calibrate", path, "--area", "0.22", "--dist", "1", "-o", tmp_path / "c.yaml")
+    assert refused.code == 2 and "touches the picture's edge" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "c.yaml").exists()
+    # A window seen whole beside the floor is taken, the floor left out.
+    cv2.rectangle(image, (500, 100), (700, 300), (40, 40, 40), -1)
+    cv2.imwrite(str(path), image)
+    taken = cli("calibrate", path, "--area", "0.22", "--dist", "1", "-o", tmp_path / "c.yaml")
+    assert taken.code == 0, taken.stderr
+    x, y, _, _ = load_calibration(tmp_path / "c.yaml").source["bbox"]
+    assert abs(x - 500) <= 3 and abs(y - 100) <= 3
+
+
 def test_calibrate_never_writes_over_its_pipeline(cli, tmp_path) -> None:
     pipeline = tmp_path / "ep.yaml"
     text = (SAMPLES.parent / "pipelines" / "entry-points.yaml").read_text()

@@ -42,15 +42,33 @@ def parse_roi(text: str) -> tuple[int, int, int, int]:
     return x, y, w, h
 
 
+def touches_edge(bbox: tuple[int, int, int, int], size: tuple[int, int]) -> bool:
+    """Whether a box reaches the picture's border (its object may go on beyond it)."""
+    x, y, w, h = bbox
+    return x <= 0 or y <= 0 or x + w >= size[0] or y + h >= size[1]
+
+
 def pick_reference(
-    detections: list[Detection], roi: tuple[int, int, int, int] | None, image: Path
+    detections: list[Detection], roi: tuple[int, int, int, int] | None, image: Path,
+    size: tuple[int, int],
 ) -> Detection:
-    """The calibration object: the largest detection (inside `roi`), refusing ambiguity."""
+    """The calibration object: the largest detection (inside `roi`) seen whole (not cut by
+    the picture's border: its area would be too small, or it is the floor or the sky),
+    refusing ambiguity."""
     if roi is not None:
         x, y, w, h = roi
         detections = [d for d in detections
                       if x <= d.center[0] < x + w and y <= d.center[1] < y + h]
     where = " inside --roi" if roi is not None else ""
+    whole = [d for d in detections if not touches_edge(d.bbox, size)]
+    if detections and not whole:
+        largest = max(detections, key=lambda d: d.area_px)
+        raise CalibrationError(
+            f"{image}: the object found{where} (bbox {list(largest.bbox)}) touches the "
+            "picture's edge, so its area is not all in the picture",
+            "photograph the reference object whole, with a margin around it",
+        )
+    detections = whole
     if not detections:
         raise CalibrationError(
             f"{image}: the pipeline found no object{where}",
@@ -82,8 +100,8 @@ def calibrate_from_reference(
             raise UsageError(f"{name} must be a positive number, got {value}")
     image = read_image(image_path)
     detections = PipelineRunner(spec).process(Frame(str(image_path), 0, None, image))
-    reference = pick_reference(detections, roi, image_path)
     height, width = image.shape[:2]
+    reference = pick_reference(detections, roi, image_path, (width, height))
     calibration = Calibration.from_reference(
         (width, height), reference.area_px, area_m2, distance_m, camera=camera,
         image=str(image_path), pipeline=spec.name, bbox=list(reference.bbox),
