@@ -328,6 +328,10 @@ CASES: list[Case] = [
          "--square-m 0.025 --out c.yaml", 2, "needs at least 3 pictures, got 1"),
     Case("calibrate: two chessboard views", "calibrate reference.jpg bare.jpg --chessboard 9x6 "
          "--square-m 0.025 --out c.yaml", 2, "needs at least 3 pictures, got 2"),
+    Case("calibrate: a square of 1e308 m", "calibrate reference.jpg bare.jpg wall.jpg "
+         "--chessboard 9x6 --square-m 1e308 --out c.yaml", 2, "--square-m must be a positive"),
+    Case("calibrate: a board of 10^10 corners", "calibrate reference.jpg bare.jpg wall.jpg "
+         "--chessboard 100000x100000 --square-m 0.025 --out c.yaml", 2, "inner corners"),
     Case("calibrate: no chessboard in the views", "calibrate reference.jpg bare.jpg wall.jpg "
          "--chessboard 9x6 --square-m 0.025 --out c.yaml", 2, "no 9x6 chessboard found"),
     Case("calibrate: existing default file", "calibrate reference.jpg --area 0.22 --dist 1", 2,

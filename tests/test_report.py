@@ -266,6 +266,26 @@ def test_report_outputs_naming_an_input_are_refused(cli, tmp_path: Path) -> None
     assert link.is_symlink() and "<html" in (tmp_path / "real.html").read_text().lower()
 
 
+@pytest.mark.parametrize("detection, words", [
+    ({"label": "obstacle", "bbox": "abc"}, "`bbox` must be [x, y, w, h]"),
+    ({"label": "obstacle", "bbox": [10, 10, -5, -5]}, "`bbox` must be [x, y, w, h]"),
+    ({"label": 5, "bbox": [1, 1, 2, 2]}, "`label` must be non-empty text"),
+    ({"label": "obstacle", "bbox": [1, 1, 2, 2], "confidence": 7}, "`confidence` must be"),
+    ("x", "a detection must be an object"),
+])
+def test_records_report_would_misdraw_are_refused(cli, tmp_path: Path, detection,
+                                                   words: str) -> None:
+    records = tmp_path / "det.jsonl"
+    good = {"source": "clip.mp4", "frame": 0, "t": 0.0, "detections": []}
+    bad = {**good, "frame": 1, "detections": [detection]}
+    records.write_text(json.dumps(good) + "\n" + json.dumps(bad) + "\n")
+    _one_line_error(cli("report", records, "-o", tmp_path / "r.html"), 3, "det.jsonl:2: ")
+    _one_line_error(cli("report", records, "-o", tmp_path / "r.html"), 3, words)
+    assert not (tmp_path / "r.html").exists()
+    records.write_text(json.dumps(good) + "\n" + json.dumps(good) + "\n")
+    _one_line_error(cli("report", records), 3, "frame 0 of clip.mp4 appears twice")
+
+
 def test_records_nested_too_deep_are_refused(cli, tmp_path: Path) -> None:
     deep = tmp_path / "deep.jsonl"
     deep.write_text("[" * 100_000 + "\n")

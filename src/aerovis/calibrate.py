@@ -133,6 +133,12 @@ MIN_TILT_SPREAD_DEG = 10.0
 MAX_FOCAL_UNCERTAINTY = 0.02
 
 
+#: A square's side beyond this is no printed board (float32 corner grids overflow far above).
+MAX_SQUARE_M = 10.0
+#: More inner corners than this is no printed board (and would allocate gigabytes).
+MAX_BOARD_CORNERS = 10_000
+
+
 @dataclass(frozen=True)
 class ChessboardResult:
     calibration: Calibration
@@ -174,9 +180,13 @@ def calibrate_from_chessboards(
             f"take {RECOMMENDED_CHESSBOARD_VIEWS} or more pictures of the board, tilted "
             "differently in each",
         )
-    if not (np.isfinite(square_m) and square_m > 0):
-        raise UsageError(f"--square-m must be a positive number, got {square_m}")
+    if not (np.isfinite(square_m) and 0 < square_m <= MAX_SQUARE_M):
+        raise UsageError(f"--square-m must be a positive number up to {MAX_SQUARE_M:g} m, got "
+                         f"{square_m}", "the side of one square in metres, e.g. 0.025")
     cols, rows = board
+    if cols * rows > MAX_BOARD_CORNERS:
+        raise UsageError(f"--chessboard {cols}x{rows}: more than {MAX_BOARD_CORNERS} inner "
+                         "corners", "count the inner corners of the printed board, e.g. 9x6")
     grid = np.zeros((cols * rows, 3), np.float32)
     grid[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * square_m
     object_points, image_points = [], []

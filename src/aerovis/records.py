@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from aerovis.errors import InputError
+from aerovis.evaluation.records import RecordsError, record_from
 
 Record = dict[str, Any]
 
@@ -21,6 +22,28 @@ def is_frame_record(value: Any) -> bool:
     return (isinstance(value, dict) and "event" not in value
             and isinstance(value.get("source"), str) and isinstance(value.get("frame"), int)
             and isinstance(value.get("detections"), list))
+
+
+def _check_record(value: Record, where: str, seen: set[tuple[str, int]]) -> None:
+    """Refuse a record whose detections are malformed (what `aerovis eval` refuses too), whose
+    confidence is not a number in 0..1, or whose frame came before in the file."""
+    try:
+        record_from(value, where, 0)
+    except RecordsError as exc:
+        raise InputError(exc.message, "give the file `aerovis detect` wrote") from None
+    for index, detection in enumerate(value["detections"]):
+        confidence = detection.get("confidence")
+        if confidence is not None and not (isinstance(confidence, int | float)
+                                           and not isinstance(confidence, bool)
+                                           and 0.0 <= confidence <= 1.0):
+            raise InputError(f"{where}: detections[{index}]: `confidence` must be a number in "
+                             f"0..1 or null (got {confidence!r})",
+                             "give the file `aerovis detect` wrote")
+    key = (value["source"], value["frame"])
+    if key in seen:
+        raise InputError(f"{where}: frame {key[1]} of {key[0]} appears twice",
+                         "give the records of one run (concatenated runs repeat frames)")
+    seen.add(key)
 
 
 def load_frame_records(path: Path) -> list[Record]:
@@ -38,6 +61,7 @@ def load_frame_records(path: Path) -> list[Record]:
         raise InputError(f"cannot read detections file {path}: {reason}",
                          "give the JSON-lines file `aerovis detect --out` wrote") from None
     records: list[Record] = []
+    seen: set[tuple[str, int]] = set()
     events = 0
     for number, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
@@ -53,6 +77,7 @@ def load_frame_records(path: Path) -> list[Record]:
         if isinstance(value, dict) and "event" in value:
             events += 1
         elif is_frame_record(value):
+            _check_record(value, f"{path}:{number}", seen)
             records.append(value)
         else:
             raise InputError(f"{path}:{number}: not an aerovis frame record (needs source, "

@@ -85,6 +85,11 @@ def parse_record(text: str, where: str, line: int) -> Record | None:
         raise RecordsError(f"{where}: a frame record must be a JSON object")
     if "event" in raw:
         return None
+    return record_from(raw, where, line)
+
+
+def record_from(raw: dict[str, Any], where: str, line: int) -> Record:
+    """A parsed frame record checked field by field (RecordsError names what is wrong)."""
     source, frame, detections = raw.get("source"), raw.get("frame"), raw.get("detections")
     if not isinstance(source, str) or not source:
         raise RecordsError(f"{where}: `source` must be non-empty text (got {source!r})")
