@@ -119,3 +119,18 @@ def test_a_calibration_that_cannot_be_written_whole_leaves_the_old_one(tmp_path:
     assert len(result.stderr.splitlines()) == 1
     assert old.read_text() == "kept: true\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.yaml"]
+
+
+def test_a_udp_target_that_refuses_every_datagram_is_named_once(cli, tmp_path: Path) -> None:
+    """A broadcast address without SO_BROADCAST: every send fails the same way. One warning
+    when it starts and one count at the end, not a line a frame; the file output is whole."""
+    out = tmp_path / "det.jsonl"
+    result = cli("detect", CLIP, "--max-frames", "20", "--out", "udp://255.255.255.255:9000",
+                 "--out", out)
+    assert result.code == 0, result.stderr
+    warnings = [line for line in result.stderr.splitlines() if "warning" in line]
+    assert len(warnings) == 2, result.stderr
+    assert "frame 0: sending to udp://255.255.255.255:9000 failed" in warnings[0]
+    records = read_jsonl(out)  # the frames' records and the events among them
+    assert len([r for r in records if "event" not in r]) == 20
+    assert warnings[1].startswith(f"aerovis: warning: {len(records)} records not sent")

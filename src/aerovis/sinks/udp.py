@@ -40,6 +40,8 @@ class UdpSink:
         self._socket = socket.socket(family, socket.SOCK_DGRAM)
         self._warn = warn
         self.too_long = 0
+        #: Datagrams the system refused to send (no route, a broadcast address), per reason.
+        self.failed: dict[str, int] = {}
 
     def write(self, record: dict[str, Any]) -> None:
         data = encode_record(record).encode("utf-8")
@@ -51,8 +53,17 @@ class UdpSink:
         try:
             self._socket.sendto(data, self.address)
         except OSError as exc:  # e.g. no route; the other sinks still get the record
-            self._warn(f"frame {record['frame']}: sending to udp://{self.address[0]}:"
-                       f"{self.address[1]} failed: {exc.strerror}")
+            reason = exc.strerror or str(exc)
+            if reason not in self.failed:  # once per reason; the count comes at the end
+                self._warn(f"frame {record['frame']}: sending to {self._target()} failed: "
+                           f"{reason} (the other outputs still get every record)")
+            self.failed[reason] = self.failed.get(reason, 0) + 1
+
+    def _target(self) -> str:
+        return f"udp://{self.address[0]}:{self.address[1]}"
 
     def close(self) -> None:
         self._socket.close()
+        for reason, count in self.failed.items():
+            if count > 1:
+                self._warn(f"{count} records not sent to {self._target()}: {reason}")
