@@ -343,7 +343,11 @@ def test_one_mp4_for_two_videos_is_refused(cli, tmp_path: Path) -> None:
 
 def test_an_out_of_range_scale_is_refused(cli, tmp_path: Path) -> None:
     _one_line_error(cli("detect", CLIP, "--annotate", tmp_path / "x.mp4",
-                        "--annotate-scale", "2"), 2, "outside (0, 1]")
+                        "--annotate-scale", "2"), 2, "--annotate-scale 2.0 is outside (0, 1]")
+    records = tmp_path / "det.jsonl"
+    assert cli("detect", CLIP, "--max-frames", "2", "--out", records, "-q").code == 0
+    _one_line_error(cli("annotate", CLIP, records, "-o", tmp_path / "y.mp4", "--scale", "0"),
+                    2, "--scale 0.0 is outside (0, 1]")
 
 
 def test_detections_for_another_input_are_refused(cli, tmp_path: Path) -> None:

@@ -328,6 +328,12 @@ CASES: list[Case] = [
          "--square-m 0.025 --out c.yaml", 2, "needs at least 3 pictures, got 1"),
     Case("calibrate: two chessboard views", "calibrate reference.jpg bare.jpg --chessboard 9x6 "
          "--square-m 0.025 --out c.yaml", 2, "needs at least 3 pictures, got 2"),
+    Case("calibrate: a camera name that is a path", "calibrate reference.jpg --area 0.22 "
+         "--dist 1 --camera ../../evil", 2, "a camera name is letters"),
+    Case("calibrate: an empty camera name", "calibrate reference.jpg --area 0.22 --dist 1 "
+         "--camera ''", 2, "a camera name is letters"),
+    Case("detect: udp input on an address not this machine's",
+         "detect udp://192.0.2.1:{port} --timeout 1", 3, "is not one of this machine's"),
     Case("calibrate: a square of 1e308 m", "calibrate reference.jpg bare.jpg wall.jpg "
          "--chessboard 9x6 --square-m 1e308 --out c.yaml", 2, "--square-m must be a positive"),
     Case("calibrate: a board of 10^10 corners", "calibrate reference.jpg bare.jpg wall.jpg "

@@ -92,7 +92,8 @@ def annotate_saved(input_text: str, detections: Path, out: str, scale: float = 1
         raise UsageError("annotate draws on files; a live stream is annotated by "
                          "`aerovis detect udp://... --annotate ...`")
     refuse_outputs_that_are_inputs([("-o", Path(out))], [detections])
-    sink = open_annotate_sink(out, sources, scale, option="-o", allow_stream=False)
+    sink = open_annotate_sink(out, sources, scale, option="-o", allow_stream=False,
+                              scale_option="--scale")
     stats = ReplayStats()
     try:
         for source in sources:

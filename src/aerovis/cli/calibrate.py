@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import typer
@@ -60,6 +61,10 @@ def calibrate(
     uncertain. An existing calibration file is kept unless --force.
     """
     messages = Messages()
+    if not CAMERA_NAME.fullmatch(camera):
+        raise UsageError(f"--camera {camera!r}: a camera name is letters, digits, '.', '_' "
+                         "and '-', starting with a letter or digit (it names the file in "
+                         "calibrations/)", "e.g. --camera tello")
     read = [*images, *_pipeline_file(pipeline)]
     if out is not None:
         _refuse_to_overwrite(out, read, force)
@@ -104,6 +109,10 @@ def calibrate(
     for warning in warnings:
         messages.warn(warning)
     print(path)
+
+
+#: A camera name: one file name in calibrations/, never a path out of it.
+CAMERA_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
 
 
 def _pipeline_file(pipeline: str) -> list[Path]:

@@ -27,11 +27,12 @@ from aerovis.sources.video import VIDEO_SUFFIXES, VideoSource
 def open_annotate_sink(
     target: str, sources: Sequence[Source], scale: float = 1.0,
     report: Callable[[str], None] = lambda message: None, option: str = "--annotate",
-    allow_stream: bool = True,
+    allow_stream: bool = True, scale_option: str = "--annotate-scale",
 ) -> FrameSink:
-    """The sink that writes annotated frames of `sources` to `target`."""
+    """The sink that writes annotated frames of `sources` to `target`; `option` and
+    `scale_option` name the flags in messages."""
     if not 0 < scale <= 1:
-        raise UsageError(f"--annotate-scale {scale} is outside (0, 1]",
+        raise UsageError(f"{scale_option} {scale} is outside (0, 1]",
                          "give a factor such as 0.5 to shrink the annotated frames")
     if target.startswith("udp://"):
         if not allow_stream:

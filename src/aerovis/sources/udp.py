@@ -12,6 +12,7 @@ the first frame's delay short; after it the latency is the decoder's alone.
 
 from __future__ import annotations
 
+import errno
 import ipaddress
 import re
 import socket
@@ -88,6 +89,11 @@ def check_port_free(address: UdpAddress) -> None:
     try:
         probe.bind((address.host or "0.0.0.0", address.port))
     except OSError as exc:
+        if exc.errno == errno.EADDRNOTAVAIL:
+            raise InputError(f"cannot listen on {address.host}:{address.port}: that address "
+                             "is not one of this machine's",
+                             "listen on udp://@:PORT (every interface) or on a local "
+                             "address") from None
         raise InputError(f"cannot listen on UDP port {address.port}: {exc.strerror}",
                          "stop the program using it or pick another port") from None
     finally:
