@@ -251,7 +251,8 @@ CASES: list[Case] = [
     Case("detect: calibration source a list", DET + " -c badsource.yaml", 2,
          "`source` must be a mapping"),
     Case("detect: calibration is a picture", DET + " -c wall.jpg", 2, "cannot read calibration"),
-    Case("detect: calibration is a folder", DET + " -c outdir", 2, "cannot read calibration"),
+    Case("detect: calibration is a folder", DET + " -c outdir", 2,
+         "calibration outdir is a folder"),
     Case("detect: calibration is /dev/null", DET + " -c /dev/null", 2,
          "is not an aerovis calibration"),
     Case("detect: distance log is a video", DET + " -c cal.yaml --distance-log clip.mp4", 2,
@@ -328,6 +329,10 @@ CASES: list[Case] = [
          "--square-m 0.025 --out c.yaml", 2, "needs at least 3 pictures, got 1"),
     Case("calibrate: two chessboard views", "calibrate reference.jpg bare.jpg --chessboard 9x6 "
          "--square-m 0.025 --out c.yaml", 2, "needs at least 3 pictures, got 2"),
+    Case("calibrate: a folder for a picture", "calibrate broken --area 0.22 --dist 1", 3,
+         "broken is a folder, not a picture"),
+    Case("detect: a calibration that is a PNG", DET + " -c image.png --distance 2", 2,
+         "not UTF-8 text (0x89 at offset 0)"),
     Case("calibrate: a camera name that is a path", "calibrate reference.jpg --area 0.22 "
          "--dist 1 --camera ../../evil", 2, "a camera name is letters"),
     Case("calibrate: an empty camera name", "calibrate reference.jpg --area 0.22 --dist 1 "

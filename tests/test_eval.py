@@ -264,3 +264,10 @@ def test_missing_files(cli, tmp_path: Path, paper_on_clip) -> None:
                     "detections file not found")
     empty = _write(tmp_path / "empty.jsonl", "")
     _one_error_line(cli("eval", empty, CLIP_RECORDS), 2, "has no frame records")
+
+
+def test_a_file_that_is_not_utf8_is_named(cli, tmp_path: Path) -> None:
+    latin = tmp_path / "latin.jsonl"
+    latin.write_bytes(json.dumps(_record("caf\u00e9.mp4", 0), ensure_ascii=False)
+                      .encode("latin-1") + b"\n")
+    _one_error_line(cli("eval", latin, latin), 3, "not UTF-8 text (0xe9 at offset", "iconv")

@@ -22,6 +22,9 @@ AMBIGUOUS_AREA_RATIO = 0.8
 
 def read_image(path: Path) -> np.ndarray:
     """An image file as BGR, or InputError naming it."""
+    if path.is_dir():
+        raise InputError(f"{path} is a folder, not a picture",
+                         "give the pictures themselves, e.g. calib/*.png")
     if not path.is_file():
         raise InputError(f"no such image: {path}", "check the path")
     image = read_image_file(path)

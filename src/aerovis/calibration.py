@@ -15,7 +15,7 @@ from typing import Any
 
 import yaml
 
-from aerovis.errors import CalibrationError
+from aerovis.errors import CalibrationError, not_utf8
 from aerovis.outputs import write_whole
 
 KIND = "aerovis-calibration"
@@ -114,7 +114,13 @@ def load_calibration(path: Path) -> Calibration:
         raise CalibrationError(
             f"calibration file not found: {path}", "make one with `aerovis calibrate`"
         ) from None
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+    except IsADirectoryError:
+        raise CalibrationError(f"calibration {path} is a folder",
+                               "give the YAML file `aerovis calibrate` wrote") from None
+    except UnicodeDecodeError as exc:
+        raise CalibrationError(f"cannot read calibration {path}: {not_utf8(exc)}",
+                               "give the YAML file `aerovis calibrate` wrote") from None
+    except (OSError, yaml.YAMLError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise CalibrationError(f"cannot read calibration {path}: {reason}") from None
     if not isinstance(data, dict) or data.get("kind") != KIND:

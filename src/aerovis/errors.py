@@ -77,3 +77,10 @@ class StreamError(AerovisError):
     """A live stream never started, or was lost and did not come back (exit 4)."""
 
     exit_code = ExitCode.STREAM
+
+
+def not_utf8(exc: UnicodeDecodeError) -> str:
+    """Why a file is not UTF-8 text, in words: `not UTF-8 text (byte 0xe9 at offset 20)`."""
+    byte = exc.object[exc.start:exc.start + 1]
+    shown = f"0x{byte.hex()}" if byte else "a cut-off character"
+    return f"not UTF-8 text ({shown} at offset {exc.start})"

@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from aerovis.errors import InputError
+from aerovis.errors import InputError, not_utf8
 from aerovis.evaluation.records import RecordsError, record_from
 
 Record = dict[str, Any]
@@ -56,8 +56,11 @@ def load_frame_records(path: Path) -> list[Record]:
     except IsADirectoryError:
         raise InputError(f"{path} is a folder, not a detections file",
                          "give the JSON-lines file `aerovis detect --out` wrote") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = getattr(exc, "strerror", None) or str(exc)
+    except UnicodeDecodeError as exc:
+        raise InputError(f"cannot read detections file {path}: {not_utf8(exc)}",
+                         "give the JSON-lines file `aerovis detect --out` wrote") from None
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
         raise InputError(f"cannot read detections file {path}: {reason}",
                          "give the JSON-lines file `aerovis detect --out` wrote") from None
     records: list[Record] = []

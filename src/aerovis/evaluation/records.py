@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from aerovis.errors import InputError, UsageError
+from aerovis.errors import InputError, UsageError, not_utf8
 
 
 class RecordsError(UsageError):
@@ -114,8 +114,11 @@ def read_records(path: Path, role: str) -> list[Record]:
         raise InputError(f"{role} file not found: {path}", "check the path") from None
     except IsADirectoryError:
         raise InputError(f"{role} file {path} is a folder", "give a .jsonl file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read {role} file {path}: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"cannot read {role} file {path}: {not_utf8(exc)}",
+                         "give JSON lines in UTF-8 (e.g. iconv -f latin1 -t utf-8)") from None
+    except OSError as exc:
+        raise InputError(f"cannot read {role} file {path}: {exc.strerror or exc}") from None
     records: list[Record] = []
     seen: dict[tuple[str, int], int] = {}
     for number, line in enumerate(text.splitlines(), start=1):
