@@ -329,6 +329,10 @@ CASES: list[Case] = [
          "--square-m 0.025 --out c.yaml", 2, "needs at least 3 pictures, got 1"),
     Case("calibrate: two chessboard views", "calibrate reference.jpg bare.jpg --chessboard 9x6 "
          "--square-m 0.025 --out c.yaml", 2, "needs at least 3 pictures, got 2"),
+    Case("calibrate: both ways at once", "calibrate reference.jpg bare.jpg wall.jpg "
+         "--chessboard 9x6 --square-m 0.025 --area 0.22 --dist 1", 2, "two ways to calibrate"),
+    Case("calibrate: --square-m without --chessboard", "calibrate reference.jpg --area 0.22 "
+         "--dist 1 --square-m 0.025", 2, "--square-m is the chessboard's square"),
     Case("calibrate: a folder for a picture", "calibrate broken --area 0.22 --dist 1", 3,
          "broken is a folder, not a picture"),
     Case("detect: a calibration that is a PNG", DET + " -c image.png --distance 2", 2,

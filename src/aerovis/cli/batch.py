@@ -242,7 +242,11 @@ def _summarise(request: BatchRequest, result: BatchResult, frames: int, seconds:
                   f"{rate:.1f} frames/s; outputs and manifest.jsonl in {request.out_dir}")
     for entry in entries:
         if entry.status == "failed":
-            error(f"failed: {entry.input}: {entry.error}")
+            # Most errors name their input already: do not say it twice.
+            said = entry.error or ""
+            named = said.startswith(f"{entry.input}:") or said.startswith(
+                f"{Path(entry.input).name}:")
+            error(f"failed: {said}" if named else f"failed: {entry.input}: {said}")
 
 
 def batch_exit_code(result: BatchResult, interrupted_code: int) -> int:

@@ -70,6 +70,13 @@ def calibrate(
         _refuse_to_overwrite(out, read, force)
     report: list[str] = []  # printed once the file is written
     warnings: list[str] = []
+    if chessboard is not None and (area is not None or dist is not None or roi is not None):
+        raise UsageError("--chessboard and the reference object's --area, --dist and --roi "
+                         "are two ways to calibrate; give one",
+                         "--chessboard COLSxROWS --square-m S PICTURES..., or --area A --dist D "
+                         "PICTURE")
+    if chessboard is None and square_m is not None:
+        raise UsageError("--square-m is the chessboard's square", "give it with --chessboard")
     if chessboard is not None:
         if square_m is None:
             raise UsageError("--chessboard needs --square-m, the size of one square in metres")
