@@ -98,3 +98,14 @@ def test_models_lists_the_profiles_and_where_files_come_from(cli) -> None:
     assert rows["mobilenet-ssd-voc"]["classes"] == 21
     assert rows["yolo-fastest-coco"]["found"] is False
     assert rows["yolo-fastest-coco"]["how"].startswith("give model: and config: in the pipeline")
+
+
+def test_stages_show_a_nested_default_and_its_fields(cli) -> None:
+    """`intensity_mask.dark` defaults to a mapping made by a factory: shown as that mapping,
+    with the keys it takes listed under it (not `default null`)."""
+    result = cli("stages")
+    assert result.code == 0
+    block = result.stdout.split("\nintensity_mask:", 1)[1].split("\n\n", 1)[0]
+    assert 'dark (DarkBelow or null; default {"percentile": 25.0, "factor": 0.6' in block
+    assert "    - weak_factor (float or null; default null)" in block
+    assert "    - offset (float; default 20)" in block  # bright's fields

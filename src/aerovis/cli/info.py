@@ -15,6 +15,7 @@ from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
 from aerovis.calibration import load_calibration
+from aerovis.pipeline.errors_format import model_in
 from aerovis.pipeline.loader import load_pipeline_file, summarise_pipeline_file
 from aerovis.pipeline.shipped import resolve_pipeline, shipped_pipelines
 from aerovis.stages import REGISTRY
@@ -55,16 +56,12 @@ def type_name(annotation: Any) -> str:
 
 
 def _default(field: FieldInfo) -> Any:
-    return None if field.default is PydanticUndefined else field.default
-
-
-def _nested_model(annotation: Any) -> type[BaseModel] | None:
-    """The model of a `list[Model]` parameter (e.g. the rules of `events`), if it is one."""
-    args = typing.get_args(annotation)
-    if typing.get_origin(annotation) is list and args and isinstance(args[0], type) \
-            and issubclass(args[0], BaseModel):
-        return args[0]
-    return None
+    """The default as plain data: a factory's product too, a model as its mapping."""
+    if field.default_factory is not None:
+        value = field.default_factory()  # type: ignore[call-arg]
+    else:
+        value = None if field.default is PydanticUndefined else field.default
+    return value.model_dump(mode="json") if isinstance(value, BaseModel) else value
 
 
 def _describe_fields(model: type[BaseModel]) -> list[dict[str, Any]]:
@@ -78,7 +75,7 @@ def _describe_fields(model: type[BaseModel]) -> list[dict[str, Any]]:
             "default": _default(field),
             "description": field.description or "",
         }
-        nested = _nested_model(field.annotation)
+        nested = model_in(field.annotation)  # the rules of `events`, `intensity_mask.dark`
         if nested is not None:
             row["fields"] = _describe_fields(nested)
         rows.append(row)

@@ -78,19 +78,19 @@ def keys_at(model: type[BaseModel], path: KeyPath) -> list[str]:
         if isinstance(part, int):
             continue
         field = current.model_fields.get(str(part))
-        nested = _model_in(field.annotation) if field is not None else None
+        nested = model_in(field.annotation) if field is not None else None
         if nested is None:
             break
         current = nested
     return list(current.model_fields)
 
 
-def _model_in(annotation: Any) -> type[BaseModel] | None:
+def model_in(annotation: Any) -> type[BaseModel] | None:
     """The pydantic model an annotation holds (itself, or inside Optional / list / union)."""
     if isinstance(annotation, type) and issubclass(annotation, BaseModel):
         return annotation
     for arg in get_args(annotation):
-        found = _model_in(arg)
+        found = model_in(arg)
         if found is not None:
             return found
     return None
