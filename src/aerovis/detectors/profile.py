@@ -18,7 +18,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from aerovis.detectors.store import describe_search_path, find_model_file
-from aerovis.errors import PipelineError
+from aerovis.errors import PipelineError, not_utf8
 
 PROFILES_DIR = Path(__file__).resolve().parent / "profiles"
 
@@ -79,9 +79,17 @@ def load_profile(name_or_path: str, base_dir: Path) -> ModelProfile:
         )
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
-        return ModelProfile.model_validate(data)
     except yaml.YAMLError as exc:
-        raise PipelineError(f"model profile {path}: invalid YAML: {exc}") from None
+        reason = str(exc).splitlines()[0] if str(exc) else "invalid YAML"
+        raise PipelineError(f"model profile {path}: invalid YAML: {reason}") from None
+    except UnicodeDecodeError as exc:
+        raise PipelineError(f"model profile {path}: {not_utf8(exc)}",
+                            "give a profile YAML (see `aerovis models`)") from None
+    if not isinstance(data, dict):
+        raise PipelineError(f"model profile {path}: not a profile (a YAML mapping with name, "
+                            "format, model, ...)", "see `aerovis models` for complete profiles")
+    try:
+        return ModelProfile.model_validate(data)
     except ValidationError as exc:
         error = exc.errors(include_url=False)[0]
         where = ".".join(str(p) for p in error["loc"])
