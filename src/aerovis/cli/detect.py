@@ -49,7 +49,7 @@ from aerovis.sinks.jsonl import JsonlSink
 from aerovis.sinks.mavlink import MavlinkSink, is_mavlink
 from aerovis.sinks.udp import UdpSink
 from aerovis.sources.base import FrameSelection
-from aerovis.sources.resolve import StreamOptions, files_read, resolve_inputs
+from aerovis.sources.resolve import StreamOptions, files_read, is_live_input, resolve_inputs
 from aerovis.sources.rtsp import TRANSPORTS
 from aerovis.sources.udp import POLICIES
 
@@ -254,6 +254,9 @@ def detect(
     selection = FrameSelection(start=start, stride=stride, max_frames=max_frames)
     if live is not None and live not in POLICIES:
         raise UsageError(f"unknown --live policy {live!r}", "use latest or every")
+    if live is not None and not any(is_live_input(i) for i in inputs):
+        raise UsageError("--live is for live inputs (udp://, rtp://, tcp://, rtsp://, rtmp://)",
+                         "a file's frames are all read in order; drop --live")
     if rtsp_transport not in TRANSPORTS:
         raise UsageError(f"unknown --rtsp-transport {rtsp_transport!r}", "use tcp or udp")
     if out_dir is not None:

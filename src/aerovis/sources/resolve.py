@@ -194,6 +194,15 @@ def rtp_tcp_srt_source(
     return None
 
 
+#: The schemes of live inputs (streams that `--live`, `--timeout` and `--reconnect` govern).
+LIVE_SCHEMES = ("udp", "rtp", "tcp", "rtsp", "rtmp")
+
+
+def is_live_input(text: str) -> bool:
+    """Whether an input argument names a live stream rather than files."""
+    return text.startswith(tuple(f"{s}://" for s in LIVE_SCHEMES))
+
+
 def check_protocol_options(inputs: list[str], stream: StreamOptions) -> None:
     """Options of one protocol given without an input of it are refused: they would do
     nothing."""
@@ -206,6 +215,12 @@ def check_protocol_options(inputs: list[str], stream: StreamOptions) -> None:
     if stream.framing != "raw" and not given_for("tcp"):
         raise UsageError("--framing is for tcp:// inputs",
                          "give tcp://HOST:PORT (the AR.Drone 2.0: tcp://192.168.1.1:5555)")
+    if stream.stream_format != "auto" and not given_for("udp"):
+        raise UsageError("--format is for udp:// inputs",
+                         "give a udp://@:PORT input; files and other streams name their format")
+    if stream.reconnect and not given_for(*LIVE_SCHEMES):
+        raise UsageError("--reconnect is for live inputs (udp://, rtp://, tcp://, rtsp://, "
+                         "rtmp://)", "a file is read once; drop --reconnect")
     if stream.codec is not None and not given_for("rtp", "tcp"):
         raise UsageError("--codec is for rtp:// and tcp:// inputs",
                          "for raw H.265 over udp:// give --format h265; MPEG-TS names its codec")
