@@ -207,6 +207,10 @@ def test_malformed_truth_line_names_file_and_line(cli, tmp_path: Path) -> None:
     _one_error_line(cli("eval", det, truth), 2, f"{truth}:2", "not JSON")
     truth = _write(tmp_path / "truth.jsonl", _record("clip.mp4", 0), "[" * 100_000)
     _one_error_line(cli("eval", det, truth), 2, f"{truth}:2", "nested too deep")
+    empty_box = {"source": "clip.mp4", "frame": 0,
+                 "detections": [{"label": "x", "bbox": [1, 2, 0, 5]}]}
+    truth = _write(tmp_path / "truth.jsonl", empty_box)
+    _one_error_line(cli("eval", det, truth), 2, f"{truth}:1", "w and h >= 1")
     bad_box = {"source": "clip.mp4", "frame": 0, "detections": [{"label": "x", "bbox": [1, 2]}]}
     truth = _write(tmp_path / "truth.jsonl", bad_box)
     _one_error_line(cli("eval", det, truth), 2, f"{truth}:1", "detections[0]", "bbox")

@@ -55,9 +55,9 @@ def _box(raw: Any, where: str) -> Box:
     bbox = raw.get("bbox")
     if (not isinstance(bbox, list) or len(bbox) != 4
             or not all(isinstance(v, int) and not isinstance(v, bool) for v in bbox)
-            or min(bbox) < 0):
-        raise RecordsError(f"{where}: `bbox` must be [x, y, w, h] in whole pixels >= 0 "
-                           f"(got {bbox!r})")
+            or min(bbox) < 0 or min(bbox[2:]) < 1):
+        raise RecordsError(f"{where}: `bbox` must be [x, y, w, h] in whole pixels, x and y "
+                           f">= 0, w and h >= 1 (got {bbox!r})")
     x, y, w, h = bbox
     center = raw.get("center")
     if center is None:
