@@ -244,6 +244,8 @@ def test_truth_search_bad_input(cli, tmp_path: Path) -> None:
                     2, "no numeric parameter")
     _one_error_line(cli("tune", CLIP, "--truth", TRUTH / "images.jsonl", "-p", PAPER,
                         "--evals", "2"), 2, "has no truth")
+    _one_error_line(cli("tune", CLIP, "--truth", truth, "-p", PAPER, "--stride", "100000"), 2,
+                    "hold no truth object", "--stride")
     _one_error_line(cli("tune", "udp://@:5000", "--truth", truth), 2, "live stream")
     _one_error_line(cli("tune", CLIP, "--truth", tmp_path / "none.jsonl"), 3,
                     "truth file not found")

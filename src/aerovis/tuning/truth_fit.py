@@ -12,7 +12,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from aerovis.errors import AerovisError, PipelineError
+from aerovis.errors import AerovisError, PipelineError, UsageError
 from aerovis.evaluation.correspond import pair_frames
 from aerovis.evaluation.matching import MatchMode
 from aerovis.evaluation.metrics import Report, evaluate
@@ -83,6 +83,10 @@ def tune_on_truth(spec: PipelineSpec, params: list[NumericParam], scorer: TruthS
             return None
 
     start_report = scorer.report(spec)  # correspondence errors surface before the search
+    if start_report.overall.truth == 0:
+        raise UsageError(f"the {start_report.frames} frame(s) searched hold no truth object, "
+                         "so there is no F1 to improve",
+                         "use more frames (a smaller --stride) or truth with objects in them")
     start_key = tuple(p.value(p.unit(p.start)) for p in params)
 
     def score(values: Values) -> float | None:
