@@ -110,7 +110,7 @@ class VideoSource:
             raise InputError(
                 f"{self.name}: the video ended after {index} of its {self.frame_count} frames "
                 "(truncated or corrupt)",
-                "the records up to there are complete; re-copy or re-encode the file",
+                "the frames before the break were processed; re-copy or re-encode the file",
             )
 
     def _looks_truncated(self, frames_read: int) -> bool:
