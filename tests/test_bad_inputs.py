@@ -350,15 +350,15 @@ CASES: list[Case] = [
     Case("detect: a calibration that is a PNG", DET + " -c image.png --distance 2", 2,
          "not UTF-8 text (0x89 at offset 0)"),
     Case("calibrate: a camera name that is a path", "calibrate reference.jpg --area 0.22 "
-         "--dist 1 --camera ../../evil", 2, "a camera name is letters"),
+         "--dist 1 --camera sub/cam", 2, "a camera name is letters"),
     Case("calibrate: an empty camera name", "calibrate reference.jpg --area 0.22 --dist 1 "
          "--camera ''", 2, "a camera name is letters"),
     Case("detect: udp input on an address not this machine's",
          "detect udp://192.0.2.1:{port} --timeout 1", 3, "is not one of this machine's"),
     Case("calibrate: a square of 1e308 m", "calibrate reference.jpg bare.jpg wall.jpg "
          "--chessboard 9x6 --square-m 1e308 --out c.yaml", 2, "--square-m must be a positive"),
-    Case("calibrate: a board of 10^10 corners", "calibrate reference.jpg bare.jpg wall.jpg "
-         "--chessboard 100000x100000 --square-m 0.025 --out c.yaml", 2, "inner corners"),
+    Case("calibrate: a board of 10,100 corners", "calibrate reference.jpg bare.jpg wall.jpg "
+         "--chessboard 101x100 --square-m 0.025 --out c.yaml", 2, "inner corners"),
     Case("calibrate: no chessboard in the views", "calibrate reference.jpg bare.jpg wall.jpg "
          "--chessboard 9x6 --square-m 0.025 --out c.yaml", 2, "no 9x6 chessboard found"),
     Case("calibrate: existing default file", "calibrate reference.jpg --area 0.22 --dist 1", 2,

@@ -270,7 +270,7 @@ def test_report_outputs_naming_an_input_are_refused(cli, tmp_path: Path) -> None
     ({"label": "obstacle", "bbox": "abc"}, "`bbox` must be [x, y, w, h]"),
     ({"label": "obstacle", "bbox": [10, 10, -5, -5]}, "`bbox` must be [x, y, w, h]"),
     ({"label": 5, "bbox": [1, 1, 2, 2]}, "`label` must be non-empty text"),
-    ({"label": "obstacle", "bbox": [1, 1, 2, 2], "confidence": 7}, "`confidence` must be"),
+    ({"label": "obstacle", "bbox": [1, 1, 2, 2], "confidence": "high"}, "`confidence` must be"),
     ("x", "a detection must be an object"),
 ])
 def test_records_report_would_misdraw_are_refused(cli, tmp_path: Path, detection,
@@ -282,8 +282,19 @@ def test_records_report_would_misdraw_are_refused(cli, tmp_path: Path, detection
     _one_line_error(cli("report", records, "-o", tmp_path / "r.html"), 3, "det.jsonl:2: ")
     _one_line_error(cli("report", records, "-o", tmp_path / "r.html"), 3, words)
     assert not (tmp_path / "r.html").exists()
-    records.write_text(json.dumps(good) + "\n" + json.dumps(good) + "\n")
-    _one_line_error(cli("report", records), 3, "frame 0 of clip.mp4 appears twice")
+
+
+def test_what_detect_writes_is_reported_whatever_it_holds(cli, tmp_path: Path) -> None:
+    """A detector's score above 1 (hog_detect's SVM margin) and a frame written twice (the
+    same picture given twice to one run) are what detect writes: report takes them."""
+    records = tmp_path / "det.jsonl"
+    frame = {"source": "a.png", "frame": 0, "t": None,
+             "detections": [{"label": "person", "bbox": [1, 1, 20, 40], "center": [11, 21],
+                             "confidence": 1.012}]}
+    records.write_text(json.dumps(frame) + "\n" + json.dumps(frame) + "\n")
+    result = cli("report", records, "-o", tmp_path / "r.html")
+    assert result.code == 0, result.stderr
+    assert (tmp_path / "r.html").is_file()
 
 
 def test_records_nested_too_deep_are_refused(cli, tmp_path: Path) -> None:

@@ -304,6 +304,21 @@ def test_out_through_a_symlink_and_to_a_device(cli, tmp_path: Path) -> None:
     assert result.code == 0, result.stderr
     assert link.is_symlink() and "hsv_mask" in target.read_text()
     assert not list(tmp_path.glob(".*partial*"))
+    # A file's permissions stay; a pipe named as /dev/fd/N (a shell's `>(...)`, /dev/stdout
+    # in a pipeline) is written into, not resolved to a name that does not exist.
+    target.chmod(0o600)
+    assert cli("tune", IMAGES / "04-rect-near.png", "--roi", "488,270,273,195",
+               "-p", PAPER, "--out", link).code == 0
+    assert target.stat().st_mode & 0o777 == 0o600
+    read_end, write_end = os.pipe()
+    try:
+        piped = cli("tune", IMAGES / "04-rect-near.png", "--roi", "488,270,273,195",
+                    "-p", PAPER, "--out", f"/dev/fd/{write_end}")
+    finally:
+        os.close(write_end)
+    with os.fdopen(read_end) as stream:
+        assert piped.code == 0, piped.stderr
+        assert "hsv_mask" in stream.read()
     # A FIFO (a shell's process substitution) is written through, not replaced by a file.
     fifo = tmp_path / "pipe"
     os.mkfifo(fifo)

@@ -9,7 +9,9 @@ links to one inode are the same file.
 
 from __future__ import annotations
 
+import errno
 import os
+import stat
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -95,25 +97,50 @@ def refuse_unwritable_outputs(outputs: Iterable[tuple[str, Path]]) -> None:
                               "check its permissions or write elsewhere")
 
 
+#: Paths that name a process's streams or a device (/dev/stdout, /dev/fd/N, /proc/self/fd/N):
+#: written as given, never resolved (a pipe's target does not exist as a file) or replaced.
+STREAM_PREFIXES = ("/dev/", "/proc/")
+
+
 def write_whole(path: Path, text: str) -> None:
     """Write `text` to `path` complete or not at all: to a temporary file beside the real
-    target (a symlink is written through, not replaced), renamed over it when complete. A
-    target that is not a regular file (a device such as /dev/stdout, a FIFO) is written
-    directly: renaming over it would replace the device with a file. OSError propagates
-    (a full disk, a folder that cannot be written) for the caller to name."""
-    target = _real(path)
-    if target.exists() and not target.is_file():
-        if target.is_dir():
+    target (a symlink is written through, not replaced; the target's permissions are kept),
+    renamed over it when complete. A device, a FIFO or a process's stream (/dev/stdout, a
+    shell's `>(...)`) is written directly, appending (a stdout redirected to a file is not
+    truncated under the lines already in it): renaming over it would replace it with a file.
+    OSError propagates (a full disk, a folder that cannot be written) for the caller to name."""
+    if os.path.abspath(path).startswith(STREAM_PREFIXES) or _is_special(path):
+        if os.path.isdir(path):
             raise IsADirectoryError(21, "Is a directory", str(path))
-        with open(target, "w", encoding="utf-8") as stream:
+        with open(path, "a", encoding="utf-8") as stream:
             stream.write(text)
         return
-    partial = target.with_name(f".{target.name}.partial")
+    target = _real(path)
+    partial = target.with_name(f".{target.name}.{os.getpid()}.partial")
     try:
         with open(partial, "w", encoding="utf-8") as stream:
             stream.write(text)
             stream.flush()
-            os.fsync(stream.fileno())
+            _sync(stream.fileno())
+        if target.exists():
+            os.chmod(partial, stat.S_IMODE(os.stat(target).st_mode))
         os.replace(partial, target)
     finally:
         partial.unlink(missing_ok=True)
+
+
+def _is_special(path: Path) -> bool:
+    """Whether the path (symlinks followed) exists and is not a regular file."""
+    try:
+        return not stat.S_ISREG(os.stat(path).st_mode)
+    except (OSError, ValueError):
+        return False
+
+
+def _sync(descriptor: int) -> None:
+    """fsync, where the file system has it (some FUSE mounts answer EINVAL)."""
+    try:
+        os.fsync(descriptor)
+    except OSError as exc:
+        if exc.errno not in (errno.EINVAL, errno.ENOTSUP):
+            raise

@@ -8,6 +8,7 @@ is refused with its line number: a truncated or foreign file is better named tha
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -24,9 +25,11 @@ def is_frame_record(value: Any) -> bool:
             and isinstance(value.get("detections"), list))
 
 
-def _check_record(value: Record, where: str, seen: set[tuple[str, int]]) -> None:
-    """Refuse a record whose detections are malformed (what `aerovis eval` refuses too), whose
-    confidence is not a number in 0..1, or whose frame came before in the file."""
+def _check_record(value: Record, where: str) -> None:
+    """Refuse a record whose detections are malformed (what `aerovis eval` refuses too) or
+    whose confidence is not a finite number (a detector's score: hog_detect's SVM margin
+    goes above 1). A frame repeated is drawn as often as it comes: `detect a.png a.png`
+    writes it twice."""
     try:
         record_from(value, where, 0)
     except RecordsError as exc:
@@ -35,15 +38,10 @@ def _check_record(value: Record, where: str, seen: set[tuple[str, int]]) -> None
         confidence = detection.get("confidence")
         if confidence is not None and not (isinstance(confidence, int | float)
                                            and not isinstance(confidence, bool)
-                                           and 0.0 <= confidence <= 1.0):
-            raise InputError(f"{where}: detections[{index}]: `confidence` must be a number in "
-                             f"0..1 or null (got {confidence!r})",
+                                           and math.isfinite(confidence)):
+            raise InputError(f"{where}: detections[{index}]: `confidence` must be a number "
+                             f"or null (got {confidence!r})",
                              "give the file `aerovis detect` wrote")
-    key = (value["source"], value["frame"])
-    if key in seen:
-        raise InputError(f"{where}: frame {key[1]} of {key[0]} appears twice",
-                         "give the records of one run (concatenated runs repeat frames)")
-    seen.add(key)
 
 
 def load_frame_records(path: Path) -> list[Record]:
@@ -64,7 +62,6 @@ def load_frame_records(path: Path) -> list[Record]:
         raise InputError(f"cannot read detections file {path}: {reason}",
                          "give the JSON-lines file `aerovis detect --out` wrote") from None
     records: list[Record] = []
-    seen: set[tuple[str, int]] = set()
     events = 0
     for number, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
@@ -80,7 +77,7 @@ def load_frame_records(path: Path) -> list[Record]:
         if isinstance(value, dict) and "event" in value:
             events += 1
         elif is_frame_record(value):
-            _check_record(value, f"{path}:{number}", seen)
+            _check_record(value, f"{path}:{number}")
             records.append(value)
         else:
             raise InputError(f"{path}:{number}: not an aerovis frame record (needs source, "

@@ -61,10 +61,10 @@ def calibrate(
     uncertain. An existing calibration file is kept unless --force.
     """
     messages = Messages()
-    if not CAMERA_NAME.fullmatch(camera):
+    if out is None and not CAMERA_NAME.fullmatch(camera):
         raise UsageError(f"--camera {camera!r}: a camera name is letters, digits, '.', '_' "
                          "and '-', starting with a letter or digit (it names the file in "
-                         "calibrations/)", "e.g. --camera tello")
+                         "calibrations/)", "e.g. --camera tello, or give --out FILE")
     read = [*images, *_pipeline_file(pipeline)]
     if out is not None:
         _refuse_to_overwrite(out, read, force)

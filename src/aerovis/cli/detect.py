@@ -49,7 +49,13 @@ from aerovis.sinks.jsonl import JsonlSink
 from aerovis.sinks.mavlink import MavlinkSink, is_mavlink
 from aerovis.sinks.udp import UdpSink
 from aerovis.sources.base import FrameSelection
-from aerovis.sources.resolve import StreamOptions, files_read, is_live_input, resolve_inputs
+from aerovis.sources.resolve import (
+    StreamOptions,
+    check_protocol_options,
+    files_read,
+    is_live_input,
+    resolve_inputs,
+)
 from aerovis.sources.rtsp import TRANSPORTS
 from aerovis.sources.udp import POLICIES
 
@@ -259,6 +265,11 @@ def detect(
                          "a file's frames are all read in order; drop --live")
     if rtsp_transport not in TRANSPORTS:
         raise UsageError(f"unknown --rtsp-transport {rtsp_transport!r}", "use tcp or udp")
+    stream = StreamOptions(stream_format=stream_format, policy=live or "latest",  # type: ignore[arg-type]
+                           timeout_s=timeout, reconnect=reconnect, codec=codec,
+                           rtp_payload_type=rtp_payload_type, sdp=sdp, framing=framing,
+                           rtsp_transport=rtsp_transport)  # type: ignore[arg-type]
+    check_protocol_options(inputs, stream)  # before a batch too: an option that does nothing
     if out_dir is not None:
         _check_distance_is_used(spec, distance_of, camera, messages)
         settings = RunSettings.of(
@@ -268,10 +279,6 @@ def detect(
             profile=profile)
         raise typer.Exit(_run_batch(out_dir, inputs, spec, settings, jobs, resume,
                                     chunk_frames, engine, ray_address, messages))
-    stream = StreamOptions(stream_format=stream_format, policy=live or "latest",  # type: ignore[arg-type]
-                           timeout_s=timeout, reconnect=reconnect, codec=codec,
-                           rtp_payload_type=rtp_payload_type, sdp=sdp, framing=framing,
-                           rtsp_transport=rtsp_transport)  # type: ignore[arg-type]
     sources = resolve_inputs(inputs, selection, messages.warn, stream, status=messages.info)
     _check_distance_is_used(spec, distance_of, camera, messages)
     read = [*files_read(sources),

@@ -198,16 +198,21 @@ def rtp_tcp_srt_source(
 LIVE_SCHEMES = ("udp", "rtp", "tcp", "rtsp", "rtmp")
 
 
+def names_scheme(text: str, *schemes: str) -> bool:
+    """Whether an input argument is a URL of one of `schemes`."""
+    return text.startswith(tuple(f"{s}://" for s in schemes))
+
+
 def is_live_input(text: str) -> bool:
     """Whether an input argument names a live stream rather than files."""
-    return text.startswith(tuple(f"{s}://" for s in LIVE_SCHEMES))
+    return names_scheme(text, *LIVE_SCHEMES)
 
 
 def check_protocol_options(inputs: list[str], stream: StreamOptions) -> None:
     """Options of one protocol given without an input of it are refused: they would do
     nothing."""
     def given_for(*schemes: str) -> bool:
-        return any(text.startswith(tuple(f"{s}://" for s in schemes)) for text in inputs)
+        return any(names_scheme(text, *schemes) for text in inputs)
 
     if (stream.rtp_payload_type is not None or stream.sdp is not None) and not given_for("rtp"):
         option = "--sdp" if stream.sdp is not None else "--rtp-payload-type"
