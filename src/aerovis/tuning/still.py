@@ -92,11 +92,19 @@ def strong_range(hsv: np.ndarray, roi: Roi, weak: HsvRange) -> HsvRange:
     return HsvRange((h0, max(s0, int(floors[0])), max(v0, int(floors[1]))), upper)
 
 
+#: Stages that move pixels without changing their colour: the ROI was drawn on the still as
+#: it is, so they are left out when the ranges are proposed.
+GEOMETRIC_STAGES = frozenset({"undistort"})
+
+
 def image_seen_by(spec: PipelineSpec, index: int, frame: Frame) -> np.ndarray:
-    """The image stage `index` of `spec` receives: the frame after the stages before it (a
-    light normalisation, a blur), so the ranges are proposed on the pixels the mask sees."""
+    """The colours stage `index` of `spec` receives: the frame after the stages before it that
+    change colours (a light normalisation, a blur), so the ranges are proposed on the pixels
+    the mask sees, at the places the ROI was drawn."""
     ctx = FrameContext(frame=frame, image=frame.image)
     for stage in spec.stages[:index]:
+        if stage.name in GEOMETRIC_STAGES:
+            continue
         stage.reset()
         stage.process(ctx)
     return ctx.image
