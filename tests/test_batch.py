@@ -368,6 +368,22 @@ def test_bad_batch_input(cli, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
     assert not (tmp_path / "o").exists()  # refused before anything was written
 
 
+@pytest.mark.parametrize("name", ["v.jsonl", "manifest.jsonl"])
+def test_an_input_where_the_out_dir_writes_is_refused_and_kept(cli, tmp_path: Path,
+                                                               name: str) -> None:
+    """A video named like an output, inside --out-dir: the run would delete it (v.jsonl is
+    written as v.jsonl) or write the manifest over it."""
+    out = tmp_path / "out"
+    out.mkdir()
+    video = out / name
+    shutil.copy(CLIP, video)
+    result = cli("detect", video, "--out-dir", out)
+    assert result.code == 2, result.stderr
+    assert f"is where --out-dir writes {name}" in _one_error_line(result.stderr)
+    assert video.read_bytes() == CLIP.read_bytes()
+    assert sorted(p.name for p in out.iterdir()) == [name]
+
+
 def test_a_corrupt_manifest_is_refused_and_left_alone(cli, tmp_path: Path) -> None:
     out = tmp_path / "out"
     out.mkdir()

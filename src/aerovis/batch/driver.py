@@ -31,6 +31,7 @@ from aerovis.batch.outdir import (
 from aerovis.batch.settings import RunSettings
 from aerovis.batch.tasks import Task, TaskOutcome
 from aerovis.errors import AerovisError, UsageError
+from aerovis.outputs import same_file
 from aerovis.sources.video import VideoSource
 
 #: Seconds the driver waits for engine events at a time (also how often it checks a stop).
@@ -126,9 +127,26 @@ class BatchDriver:
             _refuse_chunking(items, request)
         previous = (read_manifest(self.folder / MANIFEST_NAME, self.warn)
                     if request.resume and self.folder.is_dir() else {})
-        prepare_out_dir(self.folder)
         self._plan_inputs(items, previous)
+        self._refuse_outputs_over_inputs(items)
+        prepare_out_dir(self.folder)
         return failed
+
+    def _refuse_outputs_over_inputs(self, items: list[InputItem]) -> None:
+        """An input inside --out-dir with the name of a file the run writes (a video named
+        v.jsonl, or manifest.jsonl) would be deleted or overwritten: refused, before anything
+        is written, as `--out` naming an input is."""
+        folder = self.folder
+        written = [folder / MANIFEST_NAME, folder / f".{MANIFEST_NAME}.tmp"]
+        for planned in self._inputs:
+            written += [folder / planned.output, folder / partial_name(planned.output)]
+        for item in items:
+            for path in item.paths:
+                clash = next((out for out in written if same_file(out, path)), None)
+                if clash is not None:
+                    raise UsageError(f"input {path} is where --out-dir writes {clash.name}; "
+                                     "the run would destroy it",
+                                     "rename the input, or give another --out-dir")
 
     def _plan_inputs(self, items: list[InputItem], previous: dict[str, ManifestEntry]) -> None:
         keys = {item.key() for item in items}
