@@ -123,6 +123,10 @@ CASES: list[Case] = [
          "tune bad\udcffname.png --roi 1,1,5,5 -p red-obstacle-paper", 3, "is not valid UTF-8"),
     Case("calibrate: image name not UTF-8", "calibrate bad\udcffname.png --area 0.22 --dist 1",
          3, "is not valid UTF-8"),
+    Case("detect: --annotate a name not UTF-8", "detect {image} --annotate ann\udcffdir", 3,
+         "the name is not valid UTF-8"),
+    Case("detect: --out a name not UTF-8", "detect {image} --out o\udcff.jsonl", 3,
+         "the name is not valid UTF-8"),
     Case("detect: image over OpenCV's pixel limit", "detect huge.png -q", 3,
          "larger than OpenCV decodes", partial=True),
     # detect: outputs

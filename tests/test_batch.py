@@ -337,6 +337,8 @@ BAD = [
     ("--chunk-frames on a live stream", ["udp://127.0.0.1:5999", "--out-dir", "o",
                                          "--chunk-frames", "10"], 2, "is a live stream"),
     ("live stream in a batch", ["udp://@:5998", "--out-dir", "o"], 2, "is a live stream"),
+    ("rtp stream in a batch", ["rtp://@:5998", "--out-dir", "o"], 2, "is a live stream"),
+    ("a name not UTF-8", ["b\udcff.png", "--out-dir", "o"], 3, "is not valid UTF-8"),
     ("--resume without --out-dir", ["{clip}", "--resume"], 2, "--resume needs --out-dir"),
     ("--jobs without --out-dir", ["{clip}", "--jobs", "2"], 2, "--jobs needs --out-dir"),
     ("--out with --out-dir", ["{clip}", "--out-dir", "o", "--out", "x.jsonl"], 2,

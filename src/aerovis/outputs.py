@@ -16,6 +16,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from aerovis.errors import OutputError, UsageError
+from aerovis.sources.names import is_utf8_name, shown_name
 
 #: The conventional name for "standard output" where a file name is expected.
 STDOUT_NAME = "-"
@@ -81,6 +82,9 @@ def refuse_unwritable_outputs(outputs: Iterable[tuple[str, Path]]) -> None:
     in a folder that does not exist or cannot be written. Checked for all outputs before any
     is opened, so a run refused for its second output has not truncated its first."""
     for option, path in outputs:
+        if not is_utf8_name(path):
+            raise OutputError(f"cannot write {option} {shown_name(path)}: the name is not valid "
+                              "UTF-8", "give a UTF-8 name")
         if path.is_dir():
             raise OutputError(f"cannot write {option} {path}: it is a folder",
                               "give a file name, e.g. det.jsonl")

@@ -18,6 +18,8 @@ from typing import Literal
 from aerovis.errors import InputError, UsageError
 from aerovis.sources.globbing import glob_media
 from aerovis.sources.images import is_image_path, natural_key
+from aerovis.sources.names import check_utf8_name, utf8_named
+from aerovis.sources.resolve import is_live_input
 
 InputKind = Literal["video", "images"]
 _GLOB_CHARS = frozenset("*?[")
@@ -67,9 +69,10 @@ def expand_inputs(
     items: list[InputItem] = []
     failed: list[FailedInput] = []
     for text in arguments:
+        check_utf8_name(text)  # refused whole: the manifest could not name it
         if "://" in text:
             scheme = text.split("://", 1)[0]
-            if scheme == "udp":
+            if is_live_input(text):
                 raise UsageError(
                     f"--out-dir runs inputs that end; {text} is a live stream",
                     "run live streams without --out-dir (e.g. --out FILE)",
@@ -106,6 +109,7 @@ def _expand_one(text: str, warn: Callable[[str], None]) -> list[InputItem]:
 def _folder(text: str, folder: Path, warn: Callable[[str], None]) -> InputItem:
     files = sorted((p for p in folder.iterdir() if p.is_file() and not p.name.startswith(".")),
                    key=natural_key)
+    files = utf8_named(files, text, warn)
     images = [p for p in files if is_image_path(p)]
     skipped = [p.name for p in files if not is_image_path(p)]
     if not images:

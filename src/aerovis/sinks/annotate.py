@@ -13,7 +13,7 @@ from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from aerovis.errors import UsageError
+from aerovis.errors import OutputError, UsageError
 from aerovis.outputs import refuse_outputs_that_are_inputs
 from aerovis.sinks.annotated_images import AnnotatedImagesSink
 from aerovis.sinks.annotated_stream import AnnotatedStreamSink
@@ -21,6 +21,7 @@ from aerovis.sinks.annotated_video import DEFAULT_RATE, AnnotatedVideoSink, vide
 from aerovis.sinks.frames import FrameSink
 from aerovis.sources.base import Source
 from aerovis.sources.images import ImageSequenceSource
+from aerovis.sources.names import is_utf8_name, shown_name
 from aerovis.sources.video import VIDEO_SUFFIXES, VideoSource
 
 
@@ -31,6 +32,9 @@ def open_annotate_sink(
 ) -> FrameSink:
     """The sink that writes annotated frames of `sources` to `target`; `option` and
     `scale_option` name the flags in messages."""
+    if not is_utf8_name(target):
+        raise OutputError(f"cannot write {option} {shown_name(target)}: the name is not valid "
+                          "UTF-8 (OpenCV cannot open it)", "give a UTF-8 name")
     if not 0 < scale <= 1:
         raise UsageError(f"{scale_option} {scale} is outside (0, 1]",
                          "give a factor such as 0.5 to shrink the annotated frames")
