@@ -399,6 +399,37 @@ def test_a_corrupt_manifest_is_refused_and_left_alone(cli, tmp_path: Path) -> No
     assert sorted(p.name for p in out.iterdir()) == ["manifest.jsonl"]
 
 
+@pytest.mark.parametrize("output, reason", [
+    ("/tmp/abs.jsonl", "output: String should match pattern"),
+    ("sub/../../escape.jsonl", "output: String should match pattern"),
+    ("other.jsonl", "is hidden or another input's"),
+    (None, "JSON nested too deep"),
+])
+def test_resume_refuses_a_manifest_that_writes_elsewhere(cli, tmp_path: Path, output,
+                                                          reason: str) -> None:
+    """--resume takes each input's output name from the manifest: one that leaves the
+    folder, or is another input's, would write there; a line nested too deep is no entry."""
+    out = tmp_path / "out"
+    second = tmp_path / "second.mp4"
+    shutil.copy(CLIP, second)
+    assert cli("detect", CLIP, second, "--out-dir", out, "--max-frames", "2", "-q").code == 0
+    manifest = out / "manifest.jsonl"
+    entries = [json.loads(line) for line in manifest.read_text().splitlines()]
+    if output is None:
+        text = "".join(json.dumps(e) + "\n" for e in entries) + "[" * 100_000 + "\n"
+    else:
+        entries[0]["output"] = entries[1]["output"] if output == "other.jsonl" else output
+        text = "".join(json.dumps(e) + "\n" for e in entries)
+    manifest.write_text(text)
+    before = sorted(p.name for p in out.iterdir())
+    result = cli("detect", CLIP, second, "--out-dir", out, "--max-frames", "2", "--resume")
+    assert result.code == 2, result.stderr
+    line = _one_error_line(result.stderr)
+    assert reason in line and "corrupt" in line, line
+    assert manifest.read_text() == text and sorted(p.name for p in out.iterdir()) == before
+    assert not (tmp_path / "escape.jsonl").exists()
+
+
 def test_engine_ray_without_ray_names_the_pip_command(cli, tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` now raises ImportError

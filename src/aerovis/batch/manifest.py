@@ -19,7 +19,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from aerovis.errors import OutputError, UsageError
 
@@ -35,8 +35,9 @@ class ManifestEntry(BaseModel):
     path: str
     #: The input as it was given (the `source` of its records).
     input: str
-    #: The output's file name inside the folder.
-    output: str
+    #: The output's file name inside the folder (a plain name: never a path out of it).
+    #: Empty for an argument that named nothing readable.
+    output: str = Field(pattern=r"^([^/\\]+\.jsonl)?$")
     status: Status
     #: Bytes and modification time of the input when it was read (summed and newest for images).
     size: int
@@ -79,7 +80,7 @@ def read_manifest(path: Path, warn: Callable[[str], None]) -> dict[str, Manifest
         last_and_cut = number == len(lines)  # no newline after it: the write was cut short
         try:
             entry = ManifestEntry.model_validate(json.loads(raw.decode("utf-8")))
-        except (ValueError, ValidationError) as exc:
+        except (ValueError, ValidationError, RecursionError) as exc:
             if last_and_cut:
                 warn(f"{path}: ignoring its last line, cut short (a run was killed while "
                      "writing it)")
@@ -90,6 +91,12 @@ def read_manifest(path: Path, warn: Callable[[str], None]) -> dict[str, Manifest
                 "corrupt and nothing was written",
                 "repair or delete the line (its input is then redone), or use another --out-dir",
             ) from None
+        if entry.output.startswith(".") or (entry.output and any(
+                e.output == entry.output and e.path != entry.path for e in entries.values())):
+            raise UsageError(
+                f"{path} line {number}: output {entry.output!r} is hidden or another input's; "
+                "the manifest is corrupt and nothing was written",
+                "repair or delete the line (its input is then redone), or use another --out-dir")
         entries[entry.path] = entry
     return entries
 
@@ -101,6 +108,8 @@ def _reason(exc: Exception) -> str:
         return f"{where}: {first.get('msg', 'invalid')}"
     if isinstance(exc, UnicodeDecodeError):
         return "not UTF-8 text"
+    if isinstance(exc, RecursionError):
+        return "JSON nested too deep"
     return "not JSON"
 
 
