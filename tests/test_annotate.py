@@ -498,3 +498,13 @@ def test_a_stream_that_cannot_send_is_reported_and_detection_goes_on() -> None:
     sink.close()  # no exception: the failures are counted, not raised
     assert sink.send_failures + sink.dropped == 5 and sink.send_failures >= 1
     assert any("sending failed" in m and "unreachable" in m for m in messages)
+
+
+def test_an_annotated_stream_nobody_may_receive_is_reported_not_fatal(cli) -> None:
+    """A broadcast address without SO_BROADCAST refuses every packet, the muxer's last ones at
+    close too: the run ends normally and says so (it raised an internal error at close)."""
+    result = cli("detect", CLIP, "--max-frames", "10", "--annotate",
+                 "udp://255.255.255.255:5600", "--out", os.devnull)
+    assert result.code == 0, result.stderr
+    assert "sending failed for" in result.stderr and "Traceback" not in result.stderr
+    assert "10 frames" in result.stderr.splitlines()[-1]

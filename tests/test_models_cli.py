@@ -190,3 +190,12 @@ def test_install_of_a_two_file_model_points_at_the_search_path(cli, cache: Path,
     result = cli("models", "install", "mobilenet-ssd-voc", weights)
     assert result.code == 2
     assert "put both files in a folder on AEROVIS_MODELS" in _one_error(result.stderr)
+
+
+def test_a_mirror_that_is_not_a_url_is_named(cli, monkeypatch) -> None:
+    monkeypatch.setenv("AEROVIS_MODELS_URL", "notaurl")
+    result = cli("models", "fetch", "yolox-nano")
+    assert result.code == 2, result.stderr
+    assert result.stderr.strip() == ("aerovis: error: AEROVIS_MODELS_URL='notaurl' is not a "
+                                     "URL; give http://HOST/FOLDER, https://... or "
+                                     "file:///FOLDER")

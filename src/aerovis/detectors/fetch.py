@@ -88,6 +88,9 @@ def download_url(profile: ModelProfile) -> str:
     assert profile.download is not None
     mirror = os.environ.get(MIRROR_ENV, "").rstrip("/")
     if mirror:
+        if not mirror.startswith(("http://", "https://", "file://")):
+            raise UsageError(f"{MIRROR_ENV}={mirror!r} is not a URL",
+                             "give http://HOST/FOLDER, https://... or file:///FOLDER")
         return f"{mirror}/{profile.download.url.rsplit('/', 1)[-1]}"
     return profile.download.url
 

@@ -96,7 +96,11 @@ class AnnotatedStreamSink:
         except OutputError as exc:  # the last packets had no route either
             self._first_failure = self._first_failure or exc.message
         finally:
-            self._container.close()
+            try:
+                self._container.close()
+            except OSError as exc:  # the muxer's last packets refused (a broadcast address)
+                self.send_failures = max(self.send_failures, 1)
+                self._first_failure = self._first_failure or (exc.strerror or str(exc))
         self._report(f"annotated stream {self.target}: {self.frames} frame(s) sent, "
                      f"{self.dropped} dropped while the encoder was busy")
         if self.send_failures:
