@@ -131,3 +131,38 @@ def test_pave_header_fields_are_read_from_the_sdk_layout() -> None:
     assert header.frame_type == 3 and header.has_payload
     with pytest.raises(NotPave):
         parse_header(b"PAVE" + data[4:])
+
+
+def test_bytes_that_never_make_a_picture_end_at_the_timeout() -> None:
+    """A server that streams bytes with no H.264 start code in them (another protocol on
+    the port) kept FFmpeg's demuxer reading for as long as they came: --timeout now counts
+    from the last picture, so the run ends while the bytes still arrive."""
+    import random
+    import socket
+    import threading
+
+    listener = socket.create_server(("127.0.0.1", 0))
+    port = listener.getsockname()[1]
+    stop = threading.Event()
+    noise = bytes(random.Random(5).choice(range(1, 256)) for _ in range(65536))  # no 00 00 01
+
+    def serve() -> None:
+        connection, _ = listener.accept()
+        with connection:
+            while not stop.is_set():
+                try:
+                    connection.sendall(noise)
+                except OSError:
+                    return
+                time.sleep(0.01)
+
+    threading.Thread(target=serve, daemon=True).start()
+    started = time.monotonic()
+    try:
+        code, stdout, last = _last_error(f"tcp://127.0.0.1:{port}", "--timeout", "2")
+    finally:
+        stop.set()
+        listener.close()
+    assert code == 4 and stdout == ""
+    assert "data arrives but" in last, last
+    assert time.monotonic() - started < 20

@@ -92,6 +92,9 @@ class LiveSource:
         #: Frames that arrived before the first keyframe (a stream joined mid-way).
         self.before_keyframe = 0
         self.should_stop: Callable[[], bool] = lambda: False
+        #: When the open stream last gave a picture (or was opened), monotonic seconds: a
+        #: reader fed bytes that never make a picture gives up --timeout after it.
+        self.last_picture_at = time.monotonic()
         #: Why the sender could not be reached, when that is known (a TCP connection
         #: refused): said instead of "never started".
         self.unreachable: str | None = None
@@ -109,6 +112,11 @@ class LiveSource:
     def open_failed(self, error: OSError) -> Exception:
         """The error to raise when opening the stream failed with `error`."""
         return InputError(f"cannot open {self.name}: {error.strerror or error}")
+
+    def pictures_stalled(self) -> bool:
+        """Whether the open stream has given no picture for --timeout (bytes arrive, but
+        nothing decodes: the demuxer would wait for a start code forever)."""
+        return time.monotonic() - self.last_picture_at > self.timeout_s
 
     def expected_frames(self) -> int | None:
         return None
@@ -258,6 +266,7 @@ class _Reader:
         container = None
         self._unavailable = None
         self._sender_ended = False
+        source.last_picture_at = time.monotonic()  # the demuxer's probing counts from here
         while container is None:
             try:
                 container, arrived = source.open_stream(timeout)
@@ -278,6 +287,10 @@ class _Reader:
                 return False
         received = False
         undecodable = 0  # packets that gave no picture before this connection's first one
+        # Packets that never make a picture (garbage that parses as packets, a stream with no
+        # keyframe) keep the demuxer busy without a read timeout: --timeout counts from the
+        # last picture, not from the last byte.
+        source.last_picture_at = time.monotonic()
         try:
             if not container.streams.video:
                 raise StreamError(f"{source.name}: the stream carries no video track",
@@ -298,7 +311,10 @@ class _Reader:
                         source.broken_frames += 1
                     else:
                         undecodable += 1
+                    if source.pictures_stalled():
+                        break
                     continue
+                published = self._index
                 for picture in decoded:
                     if packet.is_corrupt or picture.is_corrupt:
                         # Lost datagrams: the demuxer saw a gap, or the decoder concealed
@@ -321,6 +337,12 @@ class _Reader:
                     self._publish(Frame(source=source.name, index=self._index, t=seconds,
                                         image=image))
                     self._index += 1
+                    source.last_picture_at = time.monotonic()
+                if self._index == published and source.pictures_stalled():
+                    # Packets, but no picture for --timeout (the packet that flushes the
+                    # decoder's last pictures at the end is decoded before this).
+                    undecodable += 0 if received else 1  # said as "no picture decodes"
+                    break
             else:
                 self._sender_ended = True  # the demuxer's end of stream: an RTSP BYE, FLV's end
         except av.error.ExitError:

@@ -122,7 +122,10 @@ class TcpSource(LiveSource):
                                           on_close=sock.close)
                 return container, 0  # type: ignore[return-value]
             self._check_raw(start)
-            reader = _SocketReader(_Feed(sock, bytearray(start), timeout_s, self.should_stop,
+            # Bytes that never make a picture (no start code in them) would keep FFmpeg's
+            # demuxer reading for as long as they come: the feed ends at --timeout.
+            reader = _SocketReader(_Feed(sock, bytearray(start), timeout_s,
+                                         lambda: self.should_stop() or self.pictures_stalled(),
                                          self._server_closed))
             return av.open(reader, format=FFMPEG_NAME[self.codec],
                            options=dict(_DEMUXER_OPTIONS)), 0
