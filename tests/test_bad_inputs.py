@@ -159,6 +159,11 @@ CASES: list[Case] = [
          "--format is for udp:// inputs"),
     Case("detect: --reconnect on a file", "detect {clip} --reconnect 2", 2,
          "--reconnect is for live inputs"),
+    Case("detect: --out ''", "detect {image} --out ''", 2, "--out is empty"),
+    Case("detect: --annotate ''", "detect {image} --annotate ''", 2, "--annotate is empty"),
+    Pipeline("a key for a stage that takes none", HEAD + "  - contours: {}\n"
+             "  - enclosing_circle: {}\n  - emit: {}\n  - steering: {foo: 1}\n",
+             "unknown key 'foo': this takes no parameters"),
     Case("detect: --out tcp://", "detect {image} --out tcp://127.0.0.1:9000", 2,
          "aerovis does not send to tcp://"),
     Case("detect: --annotate rtsp://", "detect {image} --annotate rtsp://127.0.0.1/live", 2,

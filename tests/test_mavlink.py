@@ -182,3 +182,13 @@ def test_status_text_is_cut_to_fifty_characters(receiver) -> None:
     (text,) = [m.text for m in receiver.drain() if m.get_type() == "STATUSTEXT"]
     assert len(text) == 50 and text.startswith("aerovis a-very-long")
     assert json.dumps(text)
+
+
+def test_a_target_label_the_pipeline_never_emits_is_warned_about(cli, tmp_path: Path) -> None:
+    calibration_file, _ = _calibration(tmp_path)
+    result = cli("detect", CLIP, "-p", "red-obstacle-track", "-c", calibration_file,
+                 "--out", "mavlink:udpout:127.0.0.1:14999", "--mavlink-target", "Obstacle",
+                 "--max-frames", "3", "--out", tmp_path / "det.jsonl")
+    assert result.code == 0, result.stderr
+    assert ("aerovis: warning: --mavlink-target 'Obstacle': pipeline red-obstacle-track emits "
+            "no such label (it emits: obstacle)") in result.stderr

@@ -130,6 +130,7 @@ class ManifestWriter:
                 os.fsync(handle.fileno())
             os.replace(temporary, self.path)
         except OSError as exc:
+            temporary.unlink(missing_ok=True)
             raise OutputError(f"cannot write {self.path}: {exc.strerror}",
                               "free some space or check the folder's permissions") from None
 

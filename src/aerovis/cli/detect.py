@@ -39,7 +39,7 @@ from aerovis.outputs import (
     refuse_outputs_that_are_inputs,
     refuse_unwritable_outputs,
 )
-from aerovis.pipeline.loader import PipelineSpec, load_pipeline_file
+from aerovis.pipeline.loader import PipelineSpec, labels_emitted, load_pipeline_file
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import DEFAULT_PIPELINE, resolve_pipeline
 from aerovis.run import RunStats, Sink, run_detect
@@ -248,6 +248,11 @@ def detect(
         messages.warn(warning)
     if mavlink_target is not None:
         _check_angles(spec, camera is not None or hfov_deg is not None)
+        labels = labels_emitted(spec)
+        if labels is not None and mavlink_target not in labels:
+            messages.warn(f"--mavlink-target {mavlink_target!r}: pipeline {spec.name} emits no "
+                          f"such label (it emits: {', '.join(sorted(labels)) or 'none'}), so "
+                          "nothing will be sent; check the spelling")
     if events_only and not any(stage.name == "events" for stage in spec.stages):
         raise UsageError(f"--events-only: pipeline {spec.name} has no events stage, so there "
                          "would be nothing to write",
@@ -354,8 +359,11 @@ def _progress(
 def _refuse_unsupported_urls(outs: list[str], annotate: str | None) -> None:
     """An output that looks like a URL but is neither udp:// nor mavlink: would otherwise be
     taken for a file path (tcp://h:1 as the folder tcp:)."""
-    named = [("--out", o) for o in outs] + ([("--annotate", annotate)] if annotate else [])
+    named = [("--out", o) for o in outs] + ([("--annotate", annotate)]
+                                            if annotate is not None else [])
     for option, target in named:
+        if not target.strip():
+            raise UsageError(f"{option} is empty", "give a file name, - (stdout) or a URL")
         if "://" in target and not target.startswith("udp://") and not is_mavlink(target):
             scheme = target.split("://", 1)[0]
             raise UsageError(f"unsupported {option} {target!r}: aerovis does not send to "

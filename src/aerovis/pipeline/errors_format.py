@@ -33,6 +33,8 @@ def _describe(error: ErrorDetails, valid_keys: list[str]) -> tuple[KeyPath, str]
     got = error.get("input")
     if kind == "extra_forbidden":
         key = str(loc[-1])
+        if not valid_keys:
+            return loc[:-1], f"unknown key {key!r}: this takes no parameters (write `{{}}`)"
         return loc[:-1], (
             f"unknown key {key!r}{suggest(key, valid_keys)}; valid keys: {', '.join(valid_keys)}"
         )

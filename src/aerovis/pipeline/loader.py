@@ -219,6 +219,18 @@ def _check_data_flow(stages: list[Stage], report: _Reporter) -> None:
         )
 
 
+def labels_emitted(spec: PipelineSpec) -> frozenset[str] | None:
+    """Every label the pipeline's detections can carry (None: a detector cannot say)."""
+    known: set[str] = set()
+    for stage in spec.stages:
+        emitted = stage.labels_emitted()
+        if emitted is None and "detections" in stage.slots_written() \
+                and "detections" not in stage.slots_read():
+            return None
+        known |= emitted or set()
+    return frozenset(known)
+
+
 def _label_warnings(stages: list[Stage], report: _Reporter) -> list[str]:
     """A warning for each label a stage's parameters name that no stage before it emits, when
     every stage writing detections says which labels it gives."""
