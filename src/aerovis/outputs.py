@@ -101,9 +101,11 @@ def refuse_unwritable_outputs(outputs: Iterable[tuple[str, Path]]) -> None:
                               "check its permissions or write elsewhere")
 
 
-#: Paths that name a process's streams or a device (/dev/stdout, /dev/fd/N, /proc/self/fd/N):
-#: written as given, never resolved (a pipe's target does not exist as a file) or replaced.
-STREAM_PREFIXES = ("/dev/", "/proc/")
+#: Paths that name a process's open streams (/dev/stdout, /dev/fd/N, /proc/self/fd/N): written
+#: as given, never resolved (a pipe's target does not exist as a file) or replaced (a stdout
+#: redirected to a file would go on writing into the file renamed away). /dev/shm is a folder
+#: of ordinary files and is not among them.
+STREAM_PREFIXES = ("/dev/stdout", "/dev/stderr", "/dev/fd/", "/proc/")
 
 
 def write_whole(path: Path, text: str) -> None:
