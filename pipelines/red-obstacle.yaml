@@ -3,7 +3,8 @@
 #                     a wall blown out to white votes for neutral light, a black point that
 #                     is only a dark surface (under 8 % of the white) is not removed, and
 #                     haze is removed in the airlight's colour (that of the darkest pixels:
-#                     bluish or warm), with its transmission t passed on;
+#                     bluish or warm, never much greener or more magenta than daylight, so a
+#                     lawn does not tint it), with its transmission t passed on;
 #   hsv_hysteresis    starts regions at clearly red pixels (saturation 160 and up, value 90
 #                     and up, hue within -10..+3 of red) and grows them into reddish
 #                     neighbours (at most 4 px), so a shaded or blurred edge stays, and drops

@@ -60,6 +60,29 @@ def test_a_coloured_airlight_is_removed_in_its_own_colour(
     assert abs(_hue_sat(gray[RED_CARD])[0]) >= 4
 
 
+def test_a_lawn_under_haze_does_not_tint_the_airlight_green() -> None:
+    """Over grass the frame's darkest pixels are the lawn: taken as the airlight's colour,
+    its green is removed from everything, the sky turns magenta and a tan card red."""
+    rng = np.random.default_rng(5)
+    img = np.empty((180, 320, 3), np.uint8)
+    img[:60], img[60:] = (215, 200, 185), (60, 115, 75)  # a pale sky over a lawn
+    img += rng.integers(0, 8, img.shape, dtype=np.uint8)
+    img[15:45, 200:260] = (150, 175, 215)  # a tan card against the sky (hue 10)
+    img[100:150, 60:140] = (40, 40, 200)  # a red card on the lawn
+    for haze in (0.3, 0.45, 0.6):
+        hazy = _hazed(img, haze, (0.8, 0.8, 0.8))
+        bounded, _ = _light(hazy, black_colour="darkest")
+        as_seen, _ = _light(hazy, black_colour="darkest", max_airlight_green=None)
+        assert _hue_sat(bounded[30, 230])[0] >= 8, haze  # tan stays tan
+        assert _hue_sat(as_seen[30, 230])[0] <= 4, haze  # ... which the lawn's green undid
+        hue, sat = _hue_sat(bounded[125, 100])
+        assert abs(hue) <= 2 and sat > 200, haze
+        lawn = bounded[120, 200].astype(int)
+        assert lawn[1] > lawn[0] + 40 and lawn[1] > lawn[2] + 40, haze  # the lawn is green
+    with pytest.raises(ValidationError):
+        NormalizeLightParams(max_airlight_green=-0.1)
+
+
 def test_transmission_is_one_when_clear_and_follows_the_haze() -> None:
     assert _light(_scene())[1] == 1.0
     for haze in (0.4, 0.6):

@@ -13,7 +13,10 @@ All three act on linear light (the sRGB curve undone), where haze adds and light
   the airlight A (1 - t), and its share of the white gives the transmission t the later
   stages read (dehazing stretches noise by 1/t). `black_colour: darkest` removes it in the
   airlight's colour, that of the frame's darkest pixels (bluish haze, warm smog: one gray
-  level leaves that colour on a red, which turns orange or magenta); `tiles` sets it per
+  level leaves that colour on a red, which turns orange or magenta), with its green kept
+  within `max_airlight_green` of its blue and red (haze scatters daylight, from bluish to
+  warm: over grass the darkest pixels are the lawn, whose green taken for the haze's turns
+  the sky magenta and a tan surface red); `tiles` sets it per
   tile, on a plane fitted under the darkest pixels of `black_cells` cells, for haze that
   thickens with distance across the frame (off by default: on the field renders it
   dehazed brick patches into deep reds more than it brought obstacles back). Only haze is
@@ -83,6 +86,12 @@ class NormalizeLightParams(Params):
         0.5, ge=0, le=4,
         description="a tile's black point rises at most this share above the frame's "
         "(0: one black point for the frame)",
+    )
+    max_airlight_green: float | None = Field(
+        0.03, ge=0, le=1,
+        description="the airlight's green at most this share off the mean of its blue and "
+        "red (haze scatters daylight, bluish to warm; a green or magenta in the darkest "
+        "pixels is their own surface's, a lawn's); null: as the darkest pixels show it",
     )
     max_black_share: float = Field(
         0.8, ge=0, lt=1, description="black point at most this share of the white"
@@ -164,7 +173,8 @@ def _quantile(values: np.ndarray, percent: float, axis: int | None = None) -> np
     return np.partition(flat, k, axis=0)[k]
 
 
-def _airlight_tint(sample: np.ndarray, percent: float) -> np.ndarray:
+def _airlight_tint(sample: np.ndarray, percent: float,
+                   max_green: float | None = None) -> np.ndarray:
     """The airlight's colour (B, G, R), scaled so its darkest channel is 1, from the frame's
     darkest pixels (the lowest `percent` by their brightest channel): a surface that reflects
     next to nothing shows only the haze in front of it, I = A * (1 - t), so these pixels'
@@ -173,6 +183,9 @@ def _airlight_tint(sample: np.ndarray, percent: float) -> np.ndarray:
     and the same pixels give every channel (per-channel minima come from different objects)."""
     top = _channel_max(sample)
     colour = sample[top <= _quantile(top, percent)].mean(axis=0)
+    if max_green is not None:
+        middle = (colour[0] + colour[2]) / 2.0
+        colour[1] = np.clip(colour[1], middle * (1.0 - max_green), middle * (1.0 + max_green))
     low = float(colour.min())
     return colour / low if low > 1e-6 else np.ones(3, np.float32)
 
@@ -281,7 +294,7 @@ def light_tables(image: np.ndarray, p: NormalizeLightParams) -> tuple[np.ndarray
         if weight > 0:
             levels = np.minimum(black_levels(floor, shape, step, darkest, p),
                                 p.max_black_share * white_raw) * weight
-            tint = _airlight_tint(sample, p.black_percentile) if (
+            tint = _airlight_tint(sample, p.black_percentile, p.max_airlight_green) if (
                 p.black_colour == "darkest") else np.ones(3, np.float32)
             black = (levels[..., None] * tint[None, None, :]).astype(np.float32)
             transmission = max(0.01, 1.0 - float(levels.mean()) / max(white_raw, 1e-6))
