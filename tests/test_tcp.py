@@ -92,6 +92,17 @@ def test_a_port_nobody_listens_on() -> None:
     assert time.monotonic() - started < 30
 
 
+def test_an_unknown_host_cannot_start_the_stream_as_with_rtsp() -> None:
+    # A name that does not resolve (mistyped, or the network that resolves it is down) is a
+    # stream that cannot start, exit 4, as rtsp:// reports it; --reconnect tries it again.
+    code, stdout, last = _last_error("tcp://no-such-host.invalid:5555", "--timeout", "2",
+                                     "--reconnect", "1")
+    assert code == 4 and stdout == ""
+    assert last.startswith("aerovis: error: tcp://no-such-host.invalid:5555: unknown host "
+                           "'no-such-host.invalid' (")
+    assert last.endswith("); check the address and the network; --reconnect N keeps trying")
+
+
 def test_framing_pave_on_a_raw_stream() -> None:
     server = SERVE.Server(FRAMES, framing="raw", count=30).start()
     code, stdout, last = _last_error(f"tcp://127.0.0.1:{server.port}", "--framing", "pave",

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 from aerovis.errors import InputError, StreamError, UsageError
 from aerovis.sources.access_units import Unit, UnitContainer
 from aerovis.sources.base import FrameSelection
-from aerovis.sources.live import LiveSource, Policy
+from aerovis.sources.live import LiveSource, Policy, StreamUnavailable
 from aerovis.sources.nal import CODECS, FFMPEG_NAME, CodecSniffer, nal_units
 from aerovis.sources.pave import (
     CODEC_H264,
@@ -148,8 +148,12 @@ class TcpSource(LiveSource):
             try:
                 sock = socket.create_connection((host, port), timeout=min(left, 5.0))
             except socket.gaierror as exc:
-                raise UsageError(f"{self.name}: unknown host {host!r} ({exc.strerror})",
-                                 "check the address") from None
+                # As RTSP reports it: this attempt cannot reach the stream (exit 4 when none
+                # is left), whether the name is mistyped or the network that resolves it is
+                # down, which a later attempt may find up.
+                raise StreamUnavailable(f"unknown host {host!r} ({exc.strerror})",
+                                        "check the address and the network; --reconnect N "
+                                        "keeps trying") from None
             except OSError as exc:
                 self.unreachable = (f"cannot connect: {exc.strerror or exc} (nothing accepts "
                                     f"TCP connections on {host}:{port})")
