@@ -192,3 +192,18 @@ def test_a_target_label_the_pipeline_never_emits_is_warned_about(cli, tmp_path: 
     assert result.code == 0, result.stderr
     assert ("aerovis: warning: --mavlink-target 'Obstacle': pipeline red-obstacle-track emits "
             "no such label (it emits: obstacle)") in result.stderr
+
+
+def test_a_scheme_in_capitals_is_the_same_output(cli, receiver, tmp_path: Path,
+                                                 monkeypatch) -> None:
+    # `MAVLINK:` used to be a file name: the run wrote a file called MAVLINK:udpout:...
+    monkeypatch.chdir(tmp_path)
+    result = cli("detect", CLIP, "-p", "red-obstacle-track", "--hfov-deg", "85", "-q",
+                 "--out", f"MAVLINK:udpout:127.0.0.1:{receiver.port}",
+                 "--mavlink-target", "obstacle", "--max-frames", "5")
+    assert result.code == 0, result.stderr
+    assert list(tmp_path.iterdir()) == []
+    assert len(result.records) == 5  # stdout, as with mavlink: alone
+    assert sum(m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "obs_seen"
+               for m in receiver.drain()) == 5
+

@@ -43,6 +43,7 @@ from aerovis.pipeline.loader import PipelineSpec, labels_emitted, load_pipeline_
 from aerovis.pipeline.runtime import PipelineRunner
 from aerovis.pipeline.shipped import DEFAULT_PIPELINE, resolve_pipeline
 from aerovis.run import RunStats, Sink, run_detect
+from aerovis.schemes import lower_scheme
 from aerovis.sinks.annotate import open_annotate_sink
 from aerovis.sinks.events_only import EventsOnly
 from aerovis.sinks.jsonl import JsonlSink
@@ -235,6 +236,8 @@ def detect(
     (the frame in hand is finished and the summary printed).
     """
     messages = Messages(quiet=quiet)
+    inputs, out = [lower_scheme(i) for i in inputs], [lower_scheme(o) for o in out]
+    annotate = lower_scheme(annotate) if annotate is not None else None
     check_batch_options(out_dir, jobs, resume, chunk_frames, engine, ray_address)
     if out_dir is not None:
         refuse_with_out_dir(out, annotate)

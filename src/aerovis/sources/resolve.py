@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from aerovis.errors import InputError, UsageError
+from aerovis.schemes import lower_scheme
 from aerovis.sources.base import FrameSelection, Source
 from aerovis.sources.globbing import glob_media
 from aerovis.sources.images import ImageSequenceSource, is_image_path, natural_key
@@ -49,6 +50,7 @@ def resolve_inputs(
     is no video; files in a folder that are not images are skipped with a warning.
     """
     stream = stream or StreamOptions()
+    inputs = [lower_scheme(text) for text in inputs]
     check_protocol_options(inputs, stream)
     sources: list[Source] = []
     for text in inputs:
