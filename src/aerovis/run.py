@@ -163,7 +163,9 @@ def _warn_nothing_selected(source: Source, warn: Callable[[str], None]) -> None:
     """A file source that gave no record: say why rather than exit 0 in silence."""
     selection = getattr(source, "selection", None)
     start = getattr(selection, "start", 0)
-    if start:
+    # A piece of a split video (batch --chunk-frames) past the video's real end is no
+    # --start of the user's: the container's count overstated the frames.
+    if start and getattr(source, "piece", None) is None:
         total = getattr(source, "frame_count", None) or len(getattr(source, "paths", ()))
         size = f" of {total} frame(s)" if total else ""
         warn(f"{source.name}: no frame processed: --start {start} is at or beyond its "

@@ -30,6 +30,9 @@ from aerovis.sources.video import VideoSource, open_video
 #: What identifies a decoded frame for the boundary check: pixel digest and time (ms).
 FrameMark = tuple[str, float]
 
+#: The head of a piece whose range could not be reached: no frame's mark.
+UNREACHABLE: FrameMark = ("unreachable", -1.0)
+
 #: `--chunk-frames auto` cuts no piece shorter than this: a piece costs one open and one seek
 #: (about 60 ms of CPU on a 1280x720 H.264 file with a keyframe every 60 frames, some 8
 #: frames of `red-obstacle`'s work; benchmarks/batch.py), under 3 % of 300 frames.
@@ -118,15 +121,20 @@ class PieceSource(VideoSource):
                 index = piece.first
                 if ok:
                     self.head = mark(image, capture)
-                else:  # at or past the end: nothing of this piece
-                    index, reachable = piece.first - 1, False
+                else:
+                    # Past the end, so the container's count overstated the frames (an MP4
+                    # cut without re-encoding, a TS with a dropout), or a seek that failed:
+                    # either way the pieces do not tile the video, and the driver redoes it
+                    # in one piece (UNREACHABLE agrees with no tail), which judges its end.
+                    self.head, reachable = UNREACHABLE, False
             if reachable:
                 index, emitted = yield from self._read(capture, index, after=mark_tail)
             if piece.end is not None and self.selection.done(emitted) and self.tail is None:
                 self._read_tail(capture, index)
         finally:
             capture.release()
-        self._check_complete(index, emitted)
+        if reachable:
+            self._check_complete(index, emitted)
 
     def _read_tail(self, capture: cv2.VideoCapture, index: int) -> None:
         """Decode on to the range's last frame (skipped by --stride) for the boundary check."""

@@ -327,8 +327,8 @@ class BatchDriver:
         pieces = len(state.tasks) > 1
         if first_bad is None and pieces and not _boundaries_agree(ordered):
             self.warn(f"{state.item.name}: the pieces' boundary frames differ from a decode "
-                      "from the start (a file whose seeking is not exact); redoing it in one "
-                      "piece")
+                      "from the start (a file whose seeking is not exact, or that holds fewer "
+                      "frames than its container counts); redoing it in one piece")
             self._redo_whole(state, engine)
             return
         partial = self.folder / partial_name(state.output)

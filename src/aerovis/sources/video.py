@@ -15,6 +15,9 @@ from aerovis.sources.names import check_utf8_name
 #: A container's frame count may be estimated from its duration; allow this much slack
 #: before calling a short read a truncation.
 _COUNT_SLACK = 0.02
+#: ... and a last frame this close to the container's end is the end (its own duration, and
+#: a stream that starts a little after the container).
+_END_SLACK_S = 0.25
 
 
 VIDEO_SUFFIXES = frozenset(
@@ -50,6 +53,24 @@ def open_video(path: Path, name: str, decoder_threads: int | None = None) -> cv2
     return capture
 
 
+def container_duration_s(path: Path) -> float | None:
+    """The video stream's duration (the container's when the stream gives none) in seconds,
+    as FFmpeg reads it from the index or the timestamps; None when unknown or unreadable.
+    Asked only after a short read: opening the container costs a few milliseconds."""
+    import av  # here: a complete read never needs it
+
+    try:
+        with av.open(str(path)) as container:
+            stream = container.streams.video[0]
+            if stream.duration is not None and stream.time_base is not None:
+                return float(stream.duration * stream.time_base)
+            if container.duration is not None:
+                return container.duration / 1_000_000
+    except (av.FFmpegError, IndexError, OSError, UnicodeError):
+        return None
+    return None
+
+
 class VideoSource:
     """Frames of one video file; `t` comes from the container's timestamps.
 
@@ -62,6 +83,7 @@ class VideoSource:
         self.decoder_threads = decoder_threads
         self.name = name or str(path)
         self.selection = selection
+        self._last_t: float | None = None
         probe = open_video(path, self.name)
         self.frame_count = max(int(probe.get(cv2.CAP_PROP_FRAME_COUNT)), 0)
         probe.release()
@@ -95,6 +117,7 @@ class VideoSource:
             if not ok:
                 break
             seconds = capture.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
+            self._last_t = seconds
             frame = Frame(source=self.name, index=index, t=seconds, image=image)
             yield frame
             emitted += 1
@@ -114,6 +137,19 @@ class VideoSource:
             )
 
     def _looks_truncated(self, frames_read: int) -> bool:
-        if not self.frame_count:
+        """A read that stopped well short of the container's frame count, before the end of
+        its duration. The count alone overstates many complete files: an MP4 cut without
+        re-encoding keeps the frames its edit list hides in its count, a TS or MKV with gaps
+        in its timestamps (frames dropped on the radio link, a variable rate) gets a count
+        guessed from duration x rate; their last frame still comes at the end."""
+        if not self.frame_count or frames_read >= self.frame_count * (1 - _COUNT_SLACK) - 1:
             return False
-        return frames_read < self.frame_count * (1 - _COUNT_SLACK) - 1
+        duration = container_duration_s(self.path)
+        reached = self._time_reached()
+        if duration is None or reached is None:
+            return True
+        return reached < duration * (1 - _COUNT_SLACK) - _END_SLACK_S
+
+    def _time_reached(self) -> float | None:
+        """Where in the video the read stopped (the last frame's time), if any was read."""
+        return self._last_t
