@@ -25,16 +25,45 @@ def is_image_path(path: Path) -> bool:
 
 
 def looks_truncated(path: Path) -> bool:
-    """A JPEG whose end-of-image marker is missing: libjpeg would decode it partly (grey
-    below the cut) with a warning of its own on stderr."""
+    """A JPEG whose image data is cut off: libjpeg would decode it partly (grey below the
+    cut) with a warning of its own on stderr. It is cut when no end-of-image marker follows
+    its first scan; what comes after that marker is not looked at, so a phone's motion photo
+    (a video appended), a camera's trailer or padding do not make a whole picture cut. A
+    file that does not start as a JPEG (a PNG named .jpg) is left to the decoder."""
     if path.suffix.lower() not in (".jpg", ".jpeg"):
         return False
     with path.open("rb") as handle:
-        handle.seek(0, 2)
-        size = handle.tell()
-        handle.seek(max(0, size - 64))
-        tail = handle.read().rstrip(b"\x00\r\n ")
-    return not tail.endswith(b"\xff\xd9")
+        data = handle.read()
+    if not data.startswith(b"\xff\xd8"):
+        return False
+    scan = _first_scan(data)
+    return scan is None or data.find(b"\xff\xd9", scan) < 0
+
+
+#: Markers that stand alone, with no length after them (SOI, EOI, RSTn, TEM).
+_STANDALONE = frozenset({0xD8, 0xD9, *range(0xD0, 0xD8), 0x01})
+
+
+def _first_scan(data: bytes) -> int | None:
+    """Where the first scan's entropy-coded data starts (after its SOS header), walking the
+    segments by their lengths from SOI, so an EXIF thumbnail's own end marker inside APP1 is
+    skipped; None when the segments break off before a scan."""
+    at = 2
+    while at + 4 <= len(data):
+        if data[at] != 0xFF:
+            return None
+        marker = data[at + 1]
+        if marker == 0xFF:  # fill bytes before a marker
+            at += 1
+            continue
+        if marker in _STANDALONE:
+            at += 2
+            continue
+        length = int.from_bytes(data[at + 2:at + 4], "big")
+        if marker == 0xDA:  # SOS
+            return at + 2 + length
+        at += 2 + length
+    return None
 
 
 def read_image(path: Path) -> np.ndarray | None:
