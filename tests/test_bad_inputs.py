@@ -352,6 +352,9 @@ CASES: list[Case] = [
          "--square-m 0.025 --out c.yaml", 2, "needs at least 3 pictures, got 2"),
     Case("calibrate: both ways at once", "calibrate reference.jpg bare.jpg wall.jpg "
          "--chessboard 9x6 --square-m 0.025 --area 0.22 --dist 1", 2, "two ways to calibrate"),
+    Case("calibrate: chessboard picture of a few pixels", "calibrate speck.png speck.png "
+         "speck.png --chessboard 9x6 --square-m 0.025", 2,
+         "speck.png is 5x5 px, too small to hold a chessboard"),
     Case("calibrate: --square-m without --chessboard", "calibrate reference.jpg --area 0.22 "
          "--dist 1 --square-m 0.025", 2, "--square-m is the chessboard's square"),
     Case("calibrate: a folder for a picture", "calibrate broken --area 0.22 --dist 1", 3,
@@ -512,6 +515,7 @@ def _prepare(folder: Path) -> None:
     os.mkfifo(folder / "fifo")
     _write_picture(folder / "four-three.png", (640, 480))
     _write_picture(folder / "small.png", (128, 72))
+    _write_picture(folder / "speck.png", (5, 5))
     (folder / "bomb.yaml").write_text(BOMB)
     (folder / "deep.yaml").write_text("[" * 5000 + "]" * 5000 + "\n")
     (folder / "big.yaml").write_text("# padding\n" * 120_000)

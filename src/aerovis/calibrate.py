@@ -136,6 +136,9 @@ MIN_TILT_SPREAD_DEG = 10.0
 MAX_FOCAL_UNCERTAINTY = 0.02
 
 
+#: A picture narrower than this holds no board (and OpenCV's search fails an assertion on
+#: one under about 15 px).
+MIN_BOARD_PICTURE_PX = 32
 #: A square's side beyond this is no printed board (float32 corner grids overflow far above).
 MAX_SQUARE_M = 10.0
 #: More inner corners than this is no printed board (and would allocate gigabytes).
@@ -204,7 +207,14 @@ def calibrate_from_chessboards(
                 "calibrate each resolution separately",
             )
         size = this_size
-        found, corners = cv2.findChessboardCorners(gray, (cols, rows))
+        if min(this_size) < MIN_BOARD_PICTURE_PX:
+            raise CalibrationError(
+                f"{path} is {this_size[0]}x{this_size[1]} px, too small to hold a chessboard",
+                "give the camera's own pictures of the board, at its full resolution")
+        try:
+            found, corners = cv2.findChessboardCorners(gray, (cols, rows))
+        except cv2.error:  # OpenCV's own checks on a picture it cannot search
+            found, corners = False, None
         if not found:
             raise CalibrationError(
                 f"{path}: no {cols}x{rows} chessboard found",
