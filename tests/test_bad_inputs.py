@@ -110,6 +110,8 @@ CASES: list[Case] = [
     Case("detect: http", "detect http://192.0.2.1/stream", 2, "http:// is not a source"),
     Case("detect: truncated video", "detect cut.mp4 -q", 3, "truncated or corrupt", partial=True),
     Case("detect: text named .png", "detect text.png -q", 3, "could not be decoded", partial=True),
+    Case("detect: folder of one broken image", "detect onebroken -q", 3,
+         "onebroken/b.png could not be decoded as an image"),
     Case("detect: truncated jpeg", "detect cut.jpg -q", 3, "could not be decoded", partial=True),
     Case("detect: broken image in a folder", "detect broken -q", 3, "could not be decoded",
          partial=True),
@@ -119,6 +121,8 @@ CASES: list[Case] = [
     Case("detect: video name not UTF-8", "detect v\udcff.mp4", 3, "is not valid UTF-8"),
     Case("detect: folder holding a name not UTF-8", "detect mixednames", 0,
          "skipped 1 file(s) whose names are not valid UTF-8"),
+    Case("tune: --roi on a folder", "tune notes --roi 1,1,5,5", 3,
+         "notes is a folder: --roi marks the object on one picture"),
     Case("tune: image name not UTF-8",
          "tune bad\udcffname.png --roi 1,1,5,5 -p red-obstacle-paper", 3, "is not valid UTF-8"),
     Case("calibrate: image name not UTF-8", "calibrate bad\udcffname.png --area 0.22 --dist 1",
@@ -352,6 +356,8 @@ CASES: list[Case] = [
          "--square-m 0.025 --out c.yaml", 2, "needs at least 3 pictures, got 2"),
     Case("calibrate: both ways at once", "calibrate reference.jpg bare.jpg wall.jpg "
          "--chessboard 9x6 --square-m 0.025 --area 0.22 --dist 1", 2, "two ways to calibrate"),
+    Case("calibrate: chessboard folder", "calibrate notes --chessboard 9x6 --square-m 0.025",
+         3, "notes is a folder, not a picture; give the pictures themselves, e.g. notes/*.png"),
     Case("calibrate: chessboard picture of a few pixels", "calibrate speck.png speck.png "
          "speck.png --chessboard 9x6 --square-m 0.025", 2,
          "speck.png is 5x5 px, too small to hold a chessboard"),
@@ -502,6 +508,8 @@ def _prepare(folder: Path) -> None:
     (folder / "broken").mkdir()
     shutil.copy(folder / "image.png", folder / "broken" / "a.png")
     (folder / "broken" / "b.png").write_bytes(b"\x89PNG broken")
+    (folder / "onebroken").mkdir()
+    (folder / "onebroken" / "b.png").write_bytes(b"\x89PNG broken")
     (folder / "empty").mkdir()
     shutil.copy(folder / "image.png", folder / "bad\udcffname.png")
     shutil.copy(CLIP, folder / "v\udcff.mp4")

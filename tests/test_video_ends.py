@@ -110,3 +110,13 @@ def test_an_mp4_cut_without_re_encoding_is_complete(cli, tmp_path: Path) -> None
     assert len(_frames(result)) == read and read < 100
     if count <= read:
         pytest.skip(f"this FFmpeg counts the trimmed file right ({count:g} frames)")
+
+
+def test_an_animated_gif_in_a_glob_is_a_video(cli, tmp_path: Path) -> None:
+    image = pytest.importorskip("PIL.Image", reason="Pillow writes the GIF")
+    gif = tmp_path / "loop.gif"
+    pictures = [image.fromarray(cv2.cvtColor(_frame(i), cv2.COLOR_BGR2RGB)) for i in range(4)]
+    pictures[0].save(gif, save_all=True, append_images=pictures[1:], duration=100, loop=0)
+    result = cli("detect", str(tmp_path / "*.gif"), "-p", "red-obstacle-paper", "-q")
+    assert result.code == 0, result.stderr
+    assert _frames(result) == [0, 1, 2, 3]

@@ -179,6 +179,10 @@ def calibrate_from_chessboards(
     Refuses fewer than MIN_CHESSBOARD_VIEWS pictures; warns when there are fewer than OpenCV
     recommends, when the board was not tilted differently between views, or when OpenCV's own
     uncertainty of the focal length is large."""
+    folder = next((path for path in images if path.is_dir()), None)
+    if folder is not None:  # before counting: `calib/` is one argument but many pictures
+        raise InputError(f"{folder} is a folder, not a picture",
+                         f"give the pictures themselves, e.g. {folder}/*.png")
     if len(images) < MIN_CHESSBOARD_VIEWS:
         raise UsageError(
             f"a chessboard calibration needs at least {MIN_CHESSBOARD_VIEWS} pictures, got "

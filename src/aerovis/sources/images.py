@@ -111,8 +111,8 @@ class ImageSequenceSource:
                 continue
             yield Frame(source=str(path), index=index, t=None, image=image)
             emitted += 1
-        if unreadable and len(self.paths) == 1:
-            raise InputError(f"{self.name} could not be decoded as an image (damaged, cut "
+        if unreadable and len(self.paths) == 1:  # one picture, or a folder of one
+            raise InputError(f"{unreadable[0]} could not be decoded as an image (damaged, cut "
                              "off, or larger than OpenCV decodes)", "replace the file")
         if unreadable:
             shown = ", ".join(unreadable[:3]) + (" ..." if len(unreadable) > 3 else "")

@@ -22,7 +22,7 @@ _END_SLACK_S = 0.25
 
 VIDEO_SUFFIXES = frozenset(
     {".mp4", ".m4v", ".mov", ".mkv", ".webm", ".avi", ".ts", ".mts", ".m2ts", ".mpg", ".mpeg",
-     ".flv", ".wmv", ".h264", ".264", ".h265", ".hevc", ".ogv", ".3gp"}
+     ".flv", ".wmv", ".h264", ".264", ".h265", ".hevc", ".ogv", ".3gp", ".gif"}
 )
 
 

@@ -37,6 +37,10 @@ class StillTuning:
 def load_still(path: Path, frame_index: int = 0) -> Frame:
     """The image, or frame `frame_index` of a video, as a frame; InputError (exit 3) when it
     cannot be read."""
+    if path.is_dir():
+        raise InputError(f"{path} is a folder: --roi marks the object on one picture",
+                         f"give one image of it (e.g. {path}/frame1.png) or a video with "
+                         "--frame N")
     if not path.is_file():
         raise InputError(f"no such image: {path}", "check the path")
     if is_video_path(path):
