@@ -120,3 +120,20 @@ def test_an_animated_gif_in_a_glob_is_a_video(cli, tmp_path: Path) -> None:
     result = cli("detect", str(tmp_path / "*.gif"), "-p", "red-obstacle-paper", "-q")
     assert result.code == 0, result.stderr
     assert _frames(result) == [0, 1, 2, 3]
+
+
+def test_a_recording_without_video_says_so(cli, tmp_path: Path) -> None:
+    audio = tmp_path / "radio.mp4"
+    with av.open(str(audio), mode="w") as container:
+        stream = container.add_stream("aac", rate=8000)
+        for index in range(5):
+            frame = av.AudioFrame.from_ndarray(np.zeros((1, 1024), np.float32), format="fltp",
+                                               layout="mono")
+            frame.sample_rate, frame.pts = 8000, index * 1024
+            container.mux(stream.encode(frame))
+        container.mux(stream.encode(None))
+    result = cli("detect", audio, "-q")
+    assert result.code == 3
+    assert result.stderr.strip() == (f"aerovis: error: {audio}: has no video stream (it holds "
+                                     "only audio); give the recording with the camera's video "
+                                     "in it")

@@ -46,11 +46,29 @@ def open_video(path: Path, name: str, decoder_threads: int | None = None) -> cv2
     capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG, [cv2.CAP_PROP_N_THREADS, threads])
     if not capture.isOpened():
         capture.release()
+        streams = stream_kinds(path)
+        if streams is not None and "video" not in streams:
+            held = (f"only {' and '.join(sorted(set(streams)))}" if streams
+                    else "no streams at all")
+            raise InputError(f"{name}: has no video stream (it holds {held})",
+                             "give the recording with the camera's video in it")
         raise InputError(
             f"{name}: cannot be opened as a video (not a video, or cut off before its index)",
             "check that it is a complete video file FFmpeg can read (mp4, mkv, avi, ts, ...)",
         )
     return capture
+
+
+def stream_kinds(path: Path) -> list[str] | None:
+    """The kinds of the container's streams (`video`, `audio`, ...), or None when FFmpeg
+    cannot open it as a container: what to say of a file OpenCV would not open."""
+    import av  # here: only a file that failed to open needs it
+
+    try:
+        with av.open(str(path)) as container:
+            return [stream.type for stream in container.streams]
+    except (av.FFmpegError, OSError, UnicodeError):
+        return None
 
 
 def container_duration_s(path: Path) -> float | None:
