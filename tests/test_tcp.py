@@ -4,8 +4,11 @@ refused: nobody listening, PaVE options on a raw stream and the reverse, the wro
 
 from __future__ import annotations
 
+import contextlib
+import socket
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -90,6 +93,30 @@ def test_a_port_nobody_listens_on() -> None:
                     "the address and that the sender serves video there; --reconnect N "
                     "retries, --timeout S waits longer")
     assert time.monotonic() - started < 30
+
+
+def test_a_server_that_closes_every_connection_at_once_is_named() -> None:
+    listener = socket.create_server(("127.0.0.1", 0))
+    port = listener.getsockname()[1]
+    listener.settimeout(0.2)
+    stop = threading.Event()
+
+    def refuse_politely() -> None:  # accept, send nothing, close
+        while not stop.is_set():
+            with contextlib.suppress(TimeoutError):
+                listener.accept()[0].close()
+
+    thread = threading.Thread(target=refuse_politely, daemon=True)
+    thread.start()
+    try:
+        code, stdout, last = _last_error(f"tcp://127.0.0.1:{port}", "--timeout", "2")
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+        listener.close()
+    assert code == 4 and stdout == ""
+    assert last.startswith(f"aerovis: error: tcp://127.0.0.1:{port}: the server accepted the "
+                           "connection and closed it without sending anything; ")
 
 
 def test_an_unknown_host_cannot_start_the_stream_as_with_rtsp() -> None:

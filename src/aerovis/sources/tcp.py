@@ -91,6 +91,8 @@ class TcpSource(LiveSource):
         #: Frame numbers the drone's PaVE headers skipped (frames it dropped itself).
         self.skipped_by_sender = 0
         self.resyncs = 0
+        #: The last connection was closed by the server before it sent a byte.
+        self._closed_on_peek = False
 
     def open_failed(self, error: OSError) -> Exception:
         return InputError(f"cannot connect to {self.name}: {error.strerror or error}")
@@ -114,6 +116,9 @@ class TcpSource(LiveSource):
             start = self._peek(sock, deadline)
             if not start:
                 sock.close()
+                if self._closed_on_peek:  # told if no later connection sends anything
+                    self.unreachable = ("the server accepted the connection and closed it "
+                                        "without sending anything")
                 return None, 0
             if self.framing == "pave":
                 begin = self._check_pave(start)
@@ -169,6 +174,7 @@ class TcpSource(LiveSource):
         the server closed, or `deadline`."""
         data = bytearray()
         sniffer = CodecSniffer()
+        self._closed_on_peek = False
         while len(data) < PEEK_BYTES and not self.should_stop():
             left = deadline - time.monotonic()
             if left <= 0:
@@ -179,6 +185,7 @@ class TcpSource(LiveSource):
             except TimeoutError:
                 continue
             if not chunk:
+                self._closed_on_peek = True
                 break
             data += chunk
             if SIGNATURE in data and len(data) >= MIN_HEADER_BYTES:
