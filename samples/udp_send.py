@@ -55,18 +55,19 @@ def read_mark(image: np.ndarray) -> int:
 
 
 def _open_output(url: str, stream_format: str, fps: int, size: tuple[int, int],
-                 keyframe_every: int):
+                 keyframe_every: int, bframes: int = 0):
     muxer_options = {"flush_packets": "1", "max_delay": "0"} if stream_format == "mpegts" else {}
     packet = 1316 if stream_format == "mpegts" else 1400
     container = av.open(f"{url}?pkt_size={packet}", mode="w", format=stream_format,
                         options=muxer_options)
-    stream = container.add_stream(
-        "libx264", rate=fps,
-        options={"preset": "ultrafast", "tune": "zerolatency", "bframes": "0",
-                 "g": str(keyframe_every), "repeat-headers": "1",
-                 # keyframes exactly every `keyframe_every` frames, none at scene cuts
-                 "x264-params": "scenecut=0"},
-    )
+    # keyframes exactly every `keyframe_every` frames, none at scene cuts; B-frames need the
+    # encoder to look ahead, which zerolatency turns off
+    params = "scenecut=0" + (f":bframes={bframes}:rc-lookahead={bframes}" if bframes else "")
+    options = {"preset": "ultrafast", "g": str(keyframe_every), "repeat-headers": "1",
+               "x264-params": params}
+    if not bframes:
+        options.update(tune="zerolatency", bframes="0")
+    stream = container.add_stream("libx264", rate=fps, options=options)
     stream.width, stream.height, stream.pix_fmt = size[0], size[1], "yuv420p"
     return container, stream
 
@@ -74,16 +75,19 @@ def _open_output(url: str, stream_format: str, fps: int, size: tuple[int, int],
 def send(
     frames: list[np.ndarray], url: str, stream_format: str = "mpegts", fps: int = 30,
     count: int | None = None, mark: bool = False, resize_at: int | None = None,
-    keyframe_every: int | None = None,
+    keyframe_every: int | None = None, bframes: int = 0,
 ) -> list[tuple[int, float]]:
     """Send `count` frames (cycling through `frames`) in real time; (number, time.time()) of
     each frame once it was handed to the socket. From `resize_at` on, frames are sent at half
     size through a new encoder, as a sender that changes resolution does. `keyframe_every`
-    is the keyframe interval in frames (default: one a second)."""
+    is the keyframe interval in frames (default: one a second); `bframes` B-frames between
+    references (a camera's encoder that reorders frames: the receiver's decoder holds that
+    many pictures until the next reference, or the end)."""
     count = len(frames) if count is None else count
     keyframe_every = keyframe_every or fps
     height, width = frames[0].shape[:2]
-    container, stream = _open_output(url, stream_format, fps, (width, height), keyframe_every)
+    container, stream = _open_output(url, stream_format, fps, (width, height), keyframe_every,
+                                     bframes)
     sent: list[tuple[int, float]] = []
     started = time.perf_counter()
     try:
@@ -93,7 +97,7 @@ def send(
                 container.close()
                 width, height = width // 2, height // 2
                 container, stream = _open_output(url, stream_format, fps, (width, height),
-                                                 keyframe_every)
+                                                 keyframe_every, bframes)
             picture = image.copy() if (width, height) == image.shape[1::-1] else \
                 cv2.resize(image, (width, height), interpolation=cv2.INTER_AREA)
             if mark:

@@ -281,6 +281,18 @@ def test_a_finite_stream_read_to_its_last_frame_with_max_frames_exits_0() -> Non
     assert "aerovis: 60 frames, " in stderr and "error" not in stderr
 
 
+@pytest.mark.parametrize("stream_format", ["mpegts", "h264"])
+def test_the_pictures_a_reordering_decoder_holds_come_out_at_the_end(
+        stream_format: str) -> None:
+    # With B-frames the decoder keeps the last pictures until a reference follows; when the
+    # stream goes quiet they are drained, not lost (58 of 60 before).
+    port = free_udp_port()
+    code, records, stderr = _run_stream(port, "--live", "every", "--max-frames", "60",
+                                        stream_format=stream_format, count=60, bframes=2)
+    assert code == 0, stderr
+    assert [r["frame"] for r in records] == list(range(60))
+
+
 def test_a_stream_lost_before_max_frames_exits_4_after_its_summary() -> None:
     port = free_udp_port()
     code, records, stderr = _run_stream(port, "--live", "every", "--max-frames", "100",

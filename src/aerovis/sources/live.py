@@ -15,12 +15,13 @@ its stream (`LiveSource.open_stream`) and what to tell the user when that fails.
 
 from __future__ import annotations
 
+import contextlib
 import queue
 import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -291,6 +292,8 @@ class _Reader:
         # keyframe) keep the demuxer busy without a read timeout: --timeout counts from the
         # last picture, not from the last byte.
         source.last_picture_at = time.monotonic()
+        stream = None
+        drain: Callable[[list[Any]], None] | None = None
         try:
             if not container.streams.video:
                 raise StreamError(f"{source.name}: the stream carries no video track",
@@ -301,22 +304,11 @@ class _Reader:
             if source.low_delay_decoder:
                 stream.codec_context.flags |= int(av.codec.context.Flags.low_delay)
             size: tuple[int, int] | None = None
-            for packet in container.demux(stream):
-                if self._stop.is_set():
-                    break
-                try:
-                    decoded = packet.decode()
-                except av.error.InvalidDataError:
-                    if received:
-                        source.broken_frames += 1
-                    else:
-                        undecodable += 1
-                    if source.pictures_stalled():
-                        break
-                    continue
-                published = self._index
-                for picture in decoded:
-                    if packet.is_corrupt or picture.is_corrupt:
+
+            def publish(pictures: list[Any], corrupt: bool = False) -> None:
+                nonlocal received, undecodable, size
+                for picture in pictures:
+                    if corrupt or picture.is_corrupt:
                         # Lost datagrams: the demuxer saw a gap, or the decoder concealed
                         # missing slices. Such a frame would show half an obstacle.
                         if received:
@@ -338,6 +330,23 @@ class _Reader:
                                         image=image))
                     self._index += 1
                     source.last_picture_at = time.monotonic()
+
+            drain = publish
+            for packet in container.demux(stream):
+                if self._stop.is_set():
+                    break
+                try:
+                    decoded = packet.decode()
+                except av.error.InvalidDataError:
+                    if received:
+                        source.broken_frames += 1
+                    else:
+                        undecodable += 1
+                    if source.pictures_stalled():
+                        break
+                    continue
+                published = self._index
+                publish(decoded, packet.is_corrupt)
                 if self._index == published and source.pictures_stalled():
                     # Packets, but no picture for --timeout (the packet that flushes the
                     # decoder's last pictures at the end is decoded before this).
@@ -352,6 +361,11 @@ class _Reader:
         except av.error.FFmpegError:
             source.broken_frames += 1
         finally:
+            if drain is not None and stream is not None and not self._stop.is_set():
+                # The pictures the decoder still holds (it keeps as many as the stream's
+                # B-frames reorder): a stream that went quiet or closed ends with them.
+                with contextlib.suppress(av.error.FFmpegError, ValueError):
+                    drain(stream.codec_context.decode(None))
             container.close()
             source.before_keyframe += undecodable
         return received
