@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -291,6 +292,32 @@ def test_the_pictures_a_reordering_decoder_holds_come_out_at_the_end(
                                         stream_format=stream_format, count=60, bframes=2)
     assert code == 0, stderr
     assert [r["frame"] for r in records] == list(range(60))
+
+
+@pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="needs the ffmpeg command")
+def test_joining_a_fast_stream_whose_tables_are_rare_finds_its_video(tmp_path: Path) -> None:
+    # MPEG-TS names its streams only in its PAT and PMT. At 5 Mbit/s with those tables every
+    # 2 s, a probe of 32 kB (52 ms) joined between them saw no video track.
+    clip = tmp_path / "fast.mp4"
+    subprocess.run(["ffmpeg", "-v", "error", "-f", "lavfi", "-i",
+                    "testsrc2=size=640x360:rate=30", "-t", "3", "-c:v", "libx264", "-preset",
+                    "ultrafast", "-b:v", "5M", "-minrate", "5M", "-maxrate", "5M",
+                    "-bufsize", "2M", "-g", "15", str(clip)], check=True, timeout=120)
+    port = free_udp_port()
+    sender = subprocess.Popen(
+        ["ffmpeg", "-v", "error", "-nostdin", "-re", "-stream_loop", "3", "-i", str(clip),
+         "-c", "copy", "-f", "mpegts", "-pat_period", "2", "-sdt_period", "2",
+         f"udp://127.0.0.1:{port}?pkt_size=1316"])
+    try:
+        time.sleep(1.4)  # join between two tables
+        listener = Aerovis(f"udp://127.0.0.1:{port}", "--timeout", "4", "--max-frames", "20",
+                           "-p", "red-obstacle-paper")
+        code, records, stderr = listener.finish()
+    finally:
+        sender.kill()
+        sender.wait(timeout=10)
+    assert code == 0, stderr
+    assert len(records) == 20
 
 
 def test_a_stream_lost_before_max_frames_exits_4_after_its_summary() -> None:
