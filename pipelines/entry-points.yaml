@@ -51,9 +51,12 @@ stages:
   # region's box) is opened away first, so the bricks beside it are not taken as sides.
   - hole_rims: {reach_fraction: 0.25, edge_fraction: 0.055, min_shared_fraction: 0.3, open_px: 5, spur_fraction: 0.05}
   - polygon: {epsilon_fraction: 0.02, hull: false}
+  # A window whose mask took a strip of brick or joint along its frame is ragged, but its
+  # core (the region opened by a fifth of its shorter side) is still a rectangle.
   - classify:
       rules:
         - {label: window, vertices: [4, 5], min_rectangularity: 0.85}
+        - {label: window, vertices: [4, 5], min_rectangularity: 0.9, open_fraction: 0.2}
       default: hole
   # With --calibration (and --distance or --distance-log): area_m2, width_m, height_m, and
   # whether a 0.30 x 0.15 m drone passes with 5 cm to spare on every side. The wall's yaw is

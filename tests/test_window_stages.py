@@ -13,7 +13,7 @@ import pytest
 
 from aerovis.frame import Frame
 from aerovis.stages.base import FrameContext, StageSetup
-from aerovis.stages.classify import rectangularity
+from aerovis.stages.classify import Classify, ClassifyParams, opened_core, rectangularity
 from aerovis.stages.contours import Contours, ContoursParams, blob_from_contour
 from aerovis.stages.filters import Gray, GrayParams
 from aerovis.stages.frames import FrameEdges, FrameEdgesParams, consistent, frame_step
@@ -673,3 +673,43 @@ def test_two_steps_that_disagree_are_no_frame() -> None:
     assert consistent([51.5, None, None, 4.5]) == [None] * 4
     assert consistent([14.0, 15.0, None, 40.0]) == [14.0, 15.0, None, None]
     assert consistent([None, 12.0, None, None]) == [None] * 4
+
+
+def test_a_window_with_brick_along_its_frame_is_still_a_window_by_its_core() -> None:
+    def region(draw) -> object:
+        mask = np.zeros((240, 320), np.uint8)
+        draw(mask)
+        (contour,), _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        blob = blob_from_contour(contour)
+        corners = cv2.approxPolyDP(contour, 0.02 * cv2.arcLength(contour, True), True)
+        blob.extra["vertices"] = len(corners)
+        return blob
+
+    def leaky(mask: np.ndarray) -> None:  # a window and two bricks the mask took beside it
+        cv2.rectangle(mask, (100, 60), (179, 179), 255, -1)
+        cv2.rectangle(mask, (180, 70), (199, 77), 255, -1)
+        cv2.rectangle(mask, (70, 150), (99, 157), 255, -1)
+
+    def broken(mask: np.ndarray) -> None:  # a hole knocked through: ragged at every scale
+        outline = np.array([[100, 60], [150, 50], [190, 90], [175, 140], [200, 185],
+                            [130, 175], [95, 130]], np.int32)
+        cv2.fillPoly(mask, [outline], 255)
+
+    window, hole = region(leaky), region(broken)
+    assert window.extra["vertices"] > 5 and rectangularity(window) < 0.85  # a hole by outline
+    hole_core = opened_core(hole, 0.2)
+    assert hole_core is not None and rectangularity(hole_core) < 0.85
+    core = opened_core(window, 0.2)
+    assert core is not None and core.extra["vertices"] == 4 and rectangularity(core) > 0.95
+    rules = [{"label": "window", "vertices": [4, 5], "min_rectangularity": 0.85},
+             {"label": "window", "vertices": [4, 5], "min_rectangularity": 0.85,
+              "open_fraction": 0.2}]
+    outline_only = Classify(ClassifyParams(rules=rules[:1], default="hole"), SETUP)
+    with_core = Classify(ClassifyParams(rules=rules, default="hole"), SETUP)
+    for stage, labels in ((outline_only, ["hole", "hole"]), (with_core, ["window", "hole"])):
+        ctx = FrameContext(frame=Frame("f", 0, None, np.zeros((240, 320, 3), np.uint8)),
+                           image=np.zeros((240, 320, 3), np.uint8))
+        ctx.contours = [region(leaky), region(broken)]
+        stage.process(ctx)
+        assert [b.label for b in ctx.contours] == labels
+    assert "polygons" not in Classify(ClassifyParams(rules=rules[1:]), SETUP).slots_read()
