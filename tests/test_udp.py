@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from aerovis.schemas import load_schema
+from aerovis.sources.live import Timeline
 
 from conftest import CLIP, frame_lines, load_sample_script
 from live_tools import Aerovis
@@ -260,6 +261,39 @@ def test_reconnect_brings_a_stream_back_after_a_pause() -> None:
     assert code == 4, stderr
     assert "retrying in" in stderr and "back: receiving 1280x720 video" in stderr
     assert len(records) > 40
+
+
+def test_a_sender_that_restarts_does_not_send_t_back() -> None:
+    # The second sender's clock starts over: t went back to the first frame's, and a
+    # `cleared` rule waiting 0.5 s after the last sighting never fired.
+    port = free_udp_port()
+    listener = Aerovis(f"udp://127.0.0.1:{port}", "--timeout", "4", "--live", "every",
+                       "--format", "mpegts")
+    listener.wait_until_listening()
+    _send_later(f"udp://127.0.0.1:{port}", delay=0.0, stream_format="mpegts",
+                count=30).join(timeout=30)
+    time.sleep(1.0)
+    _send_later(f"udp://127.0.0.1:{port}", delay=0.0, stream_format="mpegts",
+                count=30).join(timeout=30)
+    code, records, stderr = listener.finish()
+    assert code == 4, stderr  # lost after the second sender (UDP has no end)
+    times = [r["t"] for r in records]
+    assert len(times) >= 50, stderr
+    steps = [b - a for a, b in itertools.pairwise(times)]
+    assert min(steps) > 0, times  # the second sender's frames follow the first's
+    assert sorted(steps)[-2] < 0.2  # ... and each sender's keep their own spacing
+
+
+def test_the_timeline_places_a_clock_that_starts_over_after_the_last_frame() -> None:
+    timeline = Timeline()
+    placed = [timeline.place(t, wall) for t, wall in
+              ((1.4, 10.0), (1.433, 10.033), (1.4, 12.0), (1.433, 12.033), (None, 12.1))]
+    assert placed == [1.4, 1.433, 3.4, 3.433, None]
+    same = Timeline()  # an RTP sender's restart gave its first frame the last one's time
+    assert [same.place(5.0, 0.0), same.place(5.0, 3.0), same.place(5.033, 3.033)] == [
+        5.0, 8.0, 8.033]
+    ahead = Timeline()  # a clock that runs ahead of the wall is its own
+    assert [ahead.place(t, 0.0) for t in (0.0, 0.5, 1.0)] == [0.0, 0.5, 1.0]
 
 
 def test_max_frames_ends_a_live_run_normally() -> None:

@@ -154,6 +154,33 @@ class LiveSource:
             reader.stop()
 
 
+class Timeline:
+    """A live stream's `t`, which never runs back: a sender that restarts starts its clock
+    over (MPEG-TS, RTP), and so may a reconnect; `t` would jump back by the time sent
+    before, and a rule that waits `for_s` from the last sighting would wait forever. A frame
+    whose stream time is not after the last one's is placed as long after the last frame as
+    the wall clock moved, and the frames after it follow their own clock from there. (A clock
+    that leaps ahead is kept: a sender may push faster than real time.)"""
+
+    def __init__(self) -> None:
+        self._offset = 0.0
+        self._last: tuple[float, float] | None = None  # (t, wall-clock time) of the last frame
+
+    def place(self, stream_t: float | None, wall_s: float) -> float | None:
+        """The frame's `t` from its stream time and the wall clock (monotonic seconds)."""
+        if stream_t is None:
+            return None
+        if self._last is not None:
+            last_t, last_wall = self._last
+            waited = max(0.0, wall_s - last_wall)
+            placed = stream_t + self._offset
+            if placed <= last_t:
+                self._offset = last_t + max(waited, 1e-3) - stream_t
+        t = round(stream_t + self._offset, 6)
+        self._last = (t, wall_s)
+        return t
+
+
 class _Reader:
     """The decoding thread and the hand-over to the consumer."""
 
@@ -167,6 +194,7 @@ class _Reader:
                                         daemon=True)
         self._index = 0
         self._started = time.monotonic()
+        self._timeline = Timeline()
         #: Why the last attempt could not reach the stream (a StreamUnavailable), if it could not.
         self._unavailable: StreamUnavailable | None = None
         #: Whether the last connection ended by the sender's end of stream or closing it
@@ -325,7 +353,9 @@ class _Reader:
                         source.status(f"resolution changed to {this_size[0]}x{this_size[1]}")
                     size = this_size
                     received = True
-                    seconds = source.frame_time(picture.time, time.monotonic() - self._started)
+                    now = time.monotonic()
+                    seconds = self._timeline.place(
+                        source.frame_time(picture.time, now - self._started), now)
                     self._publish(Frame(source=source.name, index=self._index, t=seconds,
                                         image=image))
                     self._index += 1
