@@ -199,7 +199,7 @@ def test_a_sender_that_stops_and_returns(clips) -> None:
 
     code, records, stderr = _receive(port, twice, "--reconnect", "2", "--timeout", "1.5")
     assert code == 4, stderr
-    assert "retrying in" in stderr and "back: receiving 1280x720 video" in stderr
+    assert "listening again" in stderr and "back: receiving 1280x720 video" in stderr
     assert len(records) >= 110
     times = [r["t"] for r in records]
     assert times == sorted(times) and times[-1] > 4.0, "t goes on after the reconnect"

@@ -167,7 +167,10 @@ def test_no_sender_exits_4_after_the_timeout() -> None:
     )
     assert result.returncode == 4
     assert result.stdout == ""
-    assert "never started" in result.stderr and "retrying in 0.5 s" in result.stderr
+    assert "never started" in result.stderr
+    # Nothing came yet: not "lost"; and a listener listens again at once (no backoff).
+    assert ("nothing from udp://127.0.0.1:" in result.stderr
+            and "for 1 s; listening again (0 retries left)" in result.stderr)
     assert "Traceback" not in result.stderr
     assert time.monotonic() - started < 20
 
@@ -259,7 +262,7 @@ def test_reconnect_brings_a_stream_back_after_a_pause() -> None:
     code, records, stderr = listener.finish()
     second.join(timeout=30)
     assert code == 4, stderr
-    assert "retrying in" in stderr and "back: receiving 1280x720 video" in stderr
+    assert "listening again" in stderr and "back: receiving 1280x720 video" in stderr
     assert len(records) > 40
 
 

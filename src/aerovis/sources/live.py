@@ -67,6 +67,12 @@ class LiveSource:
     live = True
     #: The URL scheme, for thread names and messages.
     scheme = "live"
+    #: The source listens for a sender that pushes to it (UDP, RTP, an RTMP publisher)
+    #: rather than connecting to a server: a retry listens again at once, with no backoff.
+    listens = False
+    #: A probe that found no video may find it in the next packets (MPEG-TS over UDP names
+    #: its streams in tables a sender repeats): open again until the timeout.
+    reprobes = False
     #: The fix suggested when data arrives that does not decode.
     format_hint = "check what the sender sends"
     #: FFmpeg's low-delay decoding: frames out as soon as decoded, in decoding order. A
@@ -279,10 +285,19 @@ class _Reader:
                 self._fail(self._ended(ever_received))
                 return
             attempts_left -= 1
-            backoff = min(5.0, 0.5 * 2 ** (source.reconnect - attempts_left - 1))
-            what = (f"{source.name}: {self._unavailable.reason}" if self._unavailable
-                    else f"lost {source.name}")
-            source.status(f"{what}; retrying in {backoff:g} s ({attempts_left} retries left)")
+            if source.listens:
+                # Nothing to knock on: listen again at once, or the datagrams that come
+                # during a pause (the sender's first keyframe) are dropped with the socket.
+                backoff = 0.0
+            else:
+                backoff = min(5.0, 0.5 * 2 ** (source.reconnect - attempts_left - 1))
+            if self._unavailable:
+                what = f"{source.name}: {self._unavailable.reason}"
+            else:
+                what = f"lost {source.name}" if received else (
+                    f"nothing from {source.name} for {source.timeout_s:g} s")
+            again = f"retrying in {backoff:g} s" if backoff else "listening again"
+            source.status(f"{what}; {again} ({attempts_left} retries left)")
             self._stop.wait(backoff)
 
     def _receive_once(self) -> bool:
@@ -314,6 +329,13 @@ class _Reader:
                 if arrived and not self._stop.is_set():
                     raise self._not_video(arrived)
                 return False
+            if (not container.streams.video and source.reprobes and time.monotonic() < deadline
+                    and not self._stop.is_set()):
+                # An MPEG-TS joined between its tables (PAT, PMT: a sender repeats them every
+                # 0.1 s, more than a short probe holds at 5 Mbit/s and up) names no stream
+                # yet: probe again on the next packets.
+                container.close()
+                container = None
         received = False
         undecodable = 0  # packets that gave no picture before this connection's first one
         # Packets that never make a picture (garbage that parses as packets, a stream with no

@@ -110,6 +110,7 @@ class RtmpSource(LiveSource):
     """A live stream a publisher pushes to aerovis over RTMP (FLV: H.264 video)."""
 
     scheme = "rtmp"
+    listens = True
     format_hint = "check that the publisher sends H.264 video"
     silence_hint = ("no publisher connected: check the RTMP URL in the drone's app (this "
                     "machine's address, the port, APP/KEY); --timeout S waits longer")

@@ -92,6 +92,7 @@ class RtpSource(LiveSource):
     """RTP packets on a UDP port carrying H.264 or H.265."""
 
     scheme = "rtp"
+    listens = True
     #: B-frames arrive in decoding order with their own timestamps: let the decoder put
     #: them back in order (a stream without B-frames comes out with no delay either way).
     low_delay_decoder = False

@@ -36,12 +36,10 @@ _DEMUXERS = {"h264": "h264", "h265": "hevc", "mpegts": "mpegts"}
 #: FFmpeg's UDP receive FIFO, in 188-byte packets: about 2.5 MB, room for bursts only.
 _FIFO_PACKETS = 13000
 #: Demuxer options: low delay, and a short probe whose packets are kept (no `nobuffer`).
-#: 0.1 s is a few frames of a drone's stream: enough for the codec's parameters from the SPS,
-#: little enough that the first frame comes out 0.1-0.2 s late. The probe may read up to
-#: 1 MB: MPEG-TS names its streams only in its tables (PAT, PMT), which a sender repeats
-#: every 0.1 s, and at 8 to 20 Mbit/s 32 kB (13-33 ms) often held none, so a run that joined
-#: then saw no video track (1 join in 3). The demuxer stops at the tables, not at the limit.
-DEMUXER_OPTIONS: dict[str, str] = {"flags": "low_delay", "probesize": "1000000",
+#: 32 kB and 0.1 s are a few frames of a drone's stream: enough for the codec's parameters
+#: from the SPS, little enough that the first frame comes out 0.1-0.2 s late. (At 5 Mbit/s
+#: and up 32 kB may hold no MPEG-TS table: the reader then probes again, see live.py.)
+DEMUXER_OPTIONS: dict[str, str] = {"flags": "low_delay", "probesize": "32768",
                                    "analyzeduration": "100000"}
 _BYTES_READ = re.compile(r"Statistics: (\d+) bytes read")
 
@@ -107,6 +105,8 @@ class UdpSource(LiveSource):
     """A live stream on a UDP port: MPEG-TS or raw H.264, as `--format` says or FFmpeg finds."""
 
     scheme = "udp"
+    listens = True
+    reprobes = True
     format_hint = "check what the sender sends and its format (--format h264, h265 or mpegts)"
 
     def __init__(
