@@ -64,7 +64,8 @@ def test_gstreamer_rtph264pay_as_px4_sends_it(file_records) -> None:
     code, records, stderr = _receive(port, lambda: gst_send(CLIP, port))
     assert code == 4, stderr  # RTP has no end of stream: the sender stopping is a loss
     assert "receiving 1280x720 video" in stderr and "Traceback" not in stderr
-    assert len(records) >= 140, stderr
+    assert "the stream was lost or ended (no video for" in stderr  # not "the sender ended"
+    assert len(records) == 150, stderr  # the decoder's held B-frames drained at the end
     assert records[0]["t"] == 0.0
     times = [r["t"] for r in records]
     assert times == sorted(times), "B-frames come out in display order"

@@ -73,6 +73,9 @@ class LiveSource:
     #: A probe that found no video may find it in the next packets (MPEG-TS over UDP names
     #: its streams in tables a sender repeats): open again until the timeout.
     reprobes = False
+    #: The protocol tells the end of a stream (an RTSP BYE, FLV's end, a closed connection);
+    #: RTP over UDP does not: its packets just stop, as when the link is lost.
+    signals_end = True
     #: The fix suggested when data arrives that does not decode.
     format_hint = "check what the sender sends"
     #: FFmpeg's low-delay decoding: frames out as soon as decoded, in decoding order. A
@@ -405,7 +408,8 @@ class _Reader:
                     undecodable += 0 if received else 1  # said as "no picture decodes"
                     break
             else:
-                self._sender_ended = True  # the demuxer's end of stream: an RTSP BYE, FLV's end
+                # the demuxer's end of stream: an RTSP BYE, FLV's end (RTP's packets only stop)
+                self._sender_ended = source.signals_end
         except av.error.ExitError:
             pass  # read timeout: the stream went quiet
         except OSError:

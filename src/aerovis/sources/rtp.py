@@ -93,6 +93,7 @@ class RtpSource(LiveSource):
 
     scheme = "rtp"
     listens = True
+    signals_end = False
     #: B-frames arrive in decoding order with their own timestamps: let the decoder put
     #: them back in order (a stream without B-frames comes out with no delay either way).
     low_delay_decoder = False
