@@ -63,6 +63,11 @@ def test_a_stream_with_a_dropout_is_complete(cli, dropout_ts: Path) -> None:
     result = cli("detect", dropout_ts, "-p", "red-obstacle-paper", "-q")
     assert result.code == 0, result.stderr
     assert _frames(result) == list(range(60))
+    # With --stride the frames skipped are where the read stands too: the last one kept
+    # (frame 40, 2.33 s of 3) is short of the end, the last one read is not.
+    strided = cli("detect", dropout_ts, "-p", "red-obstacle-paper", "-q", "--stride", "20")
+    assert strided.code == 0, strided.stderr
+    assert _frames(strided) == [0, 20, 40]
 
 
 def test_a_split_batch_of_it_matches_the_whole_run(cli, dropout_ts: Path,

@@ -129,6 +129,8 @@ class VideoSource:
             if not selection.wants(index):
                 if not capture.grab():
                     break
+                # where the read stands, for the truncation check (a frame skipped counts)
+                self._last_t = capture.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
                 index += 1
                 continue
             ok, image = capture.read()
