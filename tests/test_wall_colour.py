@@ -153,11 +153,25 @@ def test_a_grey_wall_is_left_alone() -> None:
 
 @pytest.mark.parametrize("picture", [np.zeros((48, 64, 3), np.uint8),
                                      np.full((48, 64), 120, np.uint8)])
-def test_a_black_or_grayscale_frame_changes_nothing(picture: np.ndarray) -> None:
+@pytest.mark.parametrize("min_wall_chroma", [0.03, 0.0])
+def test_a_black_or_grayscale_frame_changes_nothing(picture: np.ndarray,
+                                                    min_wall_chroma: float) -> None:
     before = np.zeros(picture.shape[:2], np.uint8)
     before[4:8, 4:8] = 255
     ctx = FrameContext(frame=Frame("t", 0, None, picture), image=picture, mask=before.copy())
-    WallColourMask(WallColourMaskParams(), SETUP).process(ctx)
+    WallColourMask(WallColourMaskParams(min_wall_chroma=min_wall_chroma), SETUP).process(ctx)
+    assert np.array_equal(ctx.mask, before)
+
+
+def test_a_neutral_wall_with_no_chroma_floor_is_no_direction() -> None:
+    # min_wall_chroma 0 on an exactly grey wall: a projection on a zero vector (NaN weights,
+    # found by the fuzz test) would have made the mask of nothing in particular.
+    picture = np.full((48, 64, 3), 128, np.uint8)
+    picture[10:20, 10:20] = (40, 40, 200)
+    before = np.zeros(picture.shape[:2], np.uint8)
+    ctx = FrameContext(frame=Frame("t", 0, None, picture), image=picture, mask=before.copy())
+    with np.errstate(all="raise"):
+        WallColourMask(WallColourMaskParams(min_wall_chroma=0.0), SETUP).process(ctx)
     assert np.array_equal(ctx.mask, before)
 
 

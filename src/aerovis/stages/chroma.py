@@ -55,6 +55,10 @@ class WallColourMaskParams(Params):
     )
 
 
+#: A wall's chromaticity closer to neutral than this gives no direction to project on.
+MIN_DIRECTION = 1e-6
+
+
 def wall_chromaticity(image: np.ndarray) -> np.ndarray:
     """Median chromaticity (B, G, R over their sum) of every eighth pixel each way: the
     wall's, where the wall covers most of the frame."""
@@ -110,7 +114,8 @@ class WallColourMask(Stage):
             ctx.mask = empty  # a grayscale source has no colour to tell glass by
             return
         wall = wall_chromaticity(image)
-        if float(np.linalg.norm(wall - NEUTRAL)) < p.min_wall_chroma:
+        # (With min_wall_chroma 0 an exactly neutral wall still has no direction to go by.)
+        if float(np.linalg.norm(wall - NEUTRAL)) < max(p.min_wall_chroma, MIN_DIRECTION):
             ctx.mask = empty
             return
         found = off_colour(image, wall, p.max_wall_share)
