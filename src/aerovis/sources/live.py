@@ -345,8 +345,37 @@ class _Reader:
         # keyframe) keep the demuxer busy without a read timeout: --timeout counts from the
         # last picture, not from the last byte.
         source.last_picture_at = time.monotonic()
+        size: tuple[int, int] | None = None
+
+        def publish(pictures: list[Any], corrupt: bool = False) -> None:
+            nonlocal received, undecodable, size
+            for picture in pictures:
+                if corrupt or picture.is_corrupt:
+                    # Lost datagrams: the demuxer saw a gap, or the decoder concealed
+                    # missing slices. Such a frame would show half an obstacle.
+                    if received:
+                        source.broken_frames += 1
+                    else:
+                        undecodable += 1
+                    continue
+                image: np.ndarray = picture.to_ndarray(format="bgr24")
+                this_size = (picture.width, picture.height)
+                if size is None:
+                    back = "back: " if self._index else ""
+                    source.status(f"{back}receiving {this_size[0]}x{this_size[1]} video")
+                elif this_size != size:
+                    source.status(f"resolution changed to {this_size[0]}x{this_size[1]}")
+                size = this_size
+                received = True
+                now = time.monotonic()
+                seconds = self._timeline.place(
+                    source.frame_time(picture.time, now - self._started), now)
+                self._publish(Frame(source=source.name, index=self._index, t=seconds,
+                                    image=image))
+                self._index += 1
+                source.last_picture_at = time.monotonic()
+
         stream = None
-        drain: Callable[[list[Any]], None] | None = None
         try:
             if not container.streams.video:
                 raise StreamError(f"{source.name}: the stream carries no video track",
@@ -356,37 +385,6 @@ class _Reader:
             stream.thread_count = 1
             if source.low_delay_decoder:
                 stream.codec_context.flags |= int(av.codec.context.Flags.low_delay)
-            size: tuple[int, int] | None = None
-
-            def publish(pictures: list[Any], corrupt: bool = False) -> None:
-                nonlocal received, undecodable, size
-                for picture in pictures:
-                    if corrupt or picture.is_corrupt:
-                        # Lost datagrams: the demuxer saw a gap, or the decoder concealed
-                        # missing slices. Such a frame would show half an obstacle.
-                        if received:
-                            source.broken_frames += 1
-                        else:
-                            undecodable += 1
-                        continue
-                    image: np.ndarray = picture.to_ndarray(format="bgr24")
-                    this_size = (picture.width, picture.height)
-                    if size is None:
-                        back = "back: " if self._index else ""
-                        source.status(f"{back}receiving {this_size[0]}x{this_size[1]} video")
-                    elif this_size != size:
-                        source.status(f"resolution changed to {this_size[0]}x{this_size[1]}")
-                    size = this_size
-                    received = True
-                    now = time.monotonic()
-                    seconds = self._timeline.place(
-                        source.frame_time(picture.time, now - self._started), now)
-                    self._publish(Frame(source=source.name, index=self._index, t=seconds,
-                                        image=image))
-                    self._index += 1
-                    source.last_picture_at = time.monotonic()
-
-            drain = publish
             for packet in container.demux(stream):
                 if self._stop.is_set():
                     break
@@ -417,11 +415,11 @@ class _Reader:
         except av.error.FFmpegError:
             source.broken_frames += 1
         finally:
-            if drain is not None and stream is not None and not self._stop.is_set():
+            if stream is not None and not self._stop.is_set():
                 # The pictures the decoder still holds (it keeps as many as the stream's
                 # B-frames reorder): a stream that went quiet or closed ends with them.
                 with contextlib.suppress(av.error.FFmpegError, ValueError):
-                    drain(stream.codec_context.decode(None))
+                    publish(stream.codec_context.decode(None))
             container.close()
             source.before_keyframe += undecodable
         return received
